@@ -1,0 +1,72 @@
+"""The ``sparc`` command line: ``simulate``, ``db``, ``export``, ``retrain``, ``serve``.
+
+Each command lives in its own module and registers itself on :data:`cli`. Bad input of any
+kind ends with one line on stderr, ``error: ...``, and exit code 2; never a traceback.
+"""
+
+from __future__ import annotations
+
+import sys
+
+import click
+import typer
+
+cli = typer.Typer(
+    name="sparc",
+    help="SPARC Studio: a robot learns social action selection under a human supervisor.",
+    no_args_is_help=True,
+    add_completion=False,
+    pretty_exceptions_enable=False,
+)
+
+
+class CliError(Exception):
+    """A user error: printed as one line, exit code 2."""
+
+
+def _register() -> None:
+    # Imported here so that `import app.cli` stays cheap and each command module is optional
+    # until it lands.
+    import importlib
+
+    for module in ("simulate", "db", "export", "retrain", "serve"):
+        try:
+            mod = importlib.import_module(f"app.cli.{module}")
+        except ModuleNotFoundError as exc:
+            if exc.name != f"app.cli.{module}":
+                raise
+            continue
+        mod.register(cli)
+
+
+def fail(message: str) -> CliError:
+    """The error to raise for bad input (``raise fail("...")``)."""
+    return CliError(message)
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Entry point of the ``sparc`` console script."""
+    _register()
+    try:
+        result = cli(args=argv, standalone_mode=False, prog_name="sparc")
+    except CliError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    except click.exceptions.Abort:
+        print("error: aborted", file=sys.stderr)
+        return 130
+    except click.exceptions.Exit as exc:
+        return int(exc.exit_code or 0)
+    except click.ClickException as exc:
+        print(f"error: {exc.format_message()}", file=sys.stderr)
+        return 2
+    return int(result) if isinstance(result, int) else 0
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())
+
+
+def entry() -> None:
+    """Console-script wrapper: exit with :func:`main`'s code."""
+    sys.exit(main())

@@ -1,0 +1,255 @@
+"""The supervised loop, written once: observe, propose, decide, execute, learn.
+
+The CLI, the storage layer, the live web sessions, the benchmarks and the tests all drive
+interactions through :class:`Interaction`; :func:`run` is the batch form for scripted supervisors.
+There is no I/O here: callers persist each :class:`StepRecord` themselves (the live layer commits
+it before it shows the result or makes the next proposal).
+
+Conditions (see ``docs/engine.md``):
+
+- ``supervised``: the supervisor's action runs; an intervention is a step where it differs from
+  the proposal; the learner learns from the executed action.
+- ``unsupervised``: the proposal runs whatever the supervisor thinks; the supervisor is still
+  asked, so an intervention counts a disagreement (the paper's random baseline). The learner
+  learns from the executed action, which is its own: without a supervisor it has no teacher.
+- ``autonomous``: the proposal runs and the learner is frozen (evaluation of a trained policy);
+  if a supervisor is given, disagreements are counted as in ``unsupervised``.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Iterator
+from dataclasses import asdict, dataclass
+from typing import Any, Protocol, runtime_checkable
+
+import numpy as np
+
+from app.domain import CONDITIONS, N_ACTIONS, Condition, Decision, DecisionKind, Proposal
+
+State = tuple[float, float, float]
+
+Supervisor = Callable[[np.ndarray, int], "int | Decision | None"]
+"""Anything that, given the observation and the proposed action, returns the action to run.
+
+It may return ``None`` (no response before the countdown ran out: the proposal runs) or a
+:class:`~app.domain.Decision` when it also reports its response time.
+"""
+
+
+@runtime_checkable
+class Learner(Protocol):
+    """What the engine needs of a learner (``app.learner`` implements it)."""
+
+    name: str
+
+    def propose(self, obs: np.ndarray) -> Proposal: ...
+
+    def learn(self, obs: np.ndarray, executed_action: int) -> None: ...
+
+    def state_dict(self) -> dict[str, Any]: ...
+
+    def load_state_dict(self, state: dict[str, Any]) -> None: ...
+
+
+@dataclass(frozen=True, slots=True)
+class StepRecord:
+    """Everything that happened in one step, in the order it happened."""
+
+    step: int
+    """Index of the step in the interaction, from 0."""
+    state: State
+    """The observation the proposal was made on (performance, engagement, motivation)."""
+    proposed_action: int
+    scores: tuple[float, ...]
+    """The learner's score per action for ``state``."""
+    confidence: float
+    decision: DecisionKind
+    supervisor_action: int | None
+    """What the supervisor chose (or, unsupervised, would have chosen); ``None`` if no response."""
+    executed_action: int
+    intervened: bool
+    """Supervised: the executed action differs from the proposal. Otherwise: the supervisor disagreed."""
+    state_after: State
+    reward: float = 0.0
+    """The environment's reward for the step (for the child model: the change in performance)."""
+    response_time_ms: float | None = None
+
+    def as_dict(self) -> dict[str, Any]:
+        """A plain dict (tuples stay tuples)."""
+        return asdict(self)
+
+
+def _as_state(obs: Any) -> State:
+    arr = np.asarray(obs, dtype=np.float64).reshape(-1)
+    if arr.shape != (3,):
+        raise ValueError(f"expected an observation of 3 values, got shape {np.shape(obs)}")
+    return (float(arr[0]), float(arr[1]), float(arr[2]))
+
+
+def _normalise(answer: int | Decision | None) -> Decision:
+    if isinstance(answer, Decision):
+        decision = answer
+    elif answer is None:
+        decision = Decision(None)
+    else:
+        decision = Decision(int(answer))
+    if decision.action is not None and not 0 <= decision.action < N_ACTIONS:
+        raise ValueError(f"supervisor returned action {decision.action!r}, expected 0..{N_ACTIONS - 1}")
+    return decision
+
+
+class Interaction:
+    """One interaction between a learner and an environment, advanced one step at a time.
+
+    ``propose()`` observes and asks the learner (idempotent until the step is decided);
+    ``decide()`` takes the supervisor's answer, executes, learns and returns the record.
+    Live sessions call the two halves separately, with a countdown in between; ``step()``
+    does both with a supervisor callable.
+    """
+
+    def __init__(self, env: Any, learner: Learner, *, condition: Condition = "supervised") -> None:
+        if condition not in CONDITIONS:
+            raise ValueError(f"unknown condition {condition!r}: expected one of {', '.join(CONDITIONS)}")
+        self.env = env
+        self.learner = learner
+        self.condition: Condition = condition
+        self.step_index = 0
+        self._obs: np.ndarray | None = None
+        self._pending: Proposal | None = None
+
+    # -- lifecycle ---------------------------------------------------------------------------
+
+    def reset(self, seed: int | None = None) -> State:
+        """Reset the environment (seeded) and forget any pending proposal."""
+        obs, _info = self.env.reset(seed=seed)
+        self._obs = np.asarray(obs, dtype=np.float32)
+        self._pending = None
+        self.step_index = 0
+        return _as_state(self._obs)
+
+    @property
+    def observation(self) -> np.ndarray:
+        """The current observation (call ``reset`` first)."""
+        if self._obs is None:
+            raise RuntimeError("call reset() before stepping the interaction")
+        return self._obs
+
+    @property
+    def pending(self) -> Proposal | None:
+        """The proposal awaiting a decision, if any."""
+        return self._pending
+
+    # -- the step ----------------------------------------------------------------------------
+
+    def propose(self) -> Proposal:
+        """Observe and propose; the same proposal until it is decided."""
+        if self._pending is None:
+            self._pending = self.learner.propose(self.observation)
+        return self._pending
+
+    def decide(self, answer: int | Decision | None) -> StepRecord:
+        """Apply the supervisor's answer to the pending proposal: execute, learn, record."""
+        proposal = self.propose()
+        obs = self.observation
+        decision = _normalise(answer)
+        proposed = int(proposal.action)
+        kind: DecisionKind
+        if self.condition == "supervised":
+            if decision.action is None:
+                kind, executed = "timed_out", proposed
+            elif decision.action == proposed:
+                kind, executed = "accepted", proposed
+            else:
+                kind, executed = "overridden", decision.action
+            intervened = executed != proposed
+        else:
+            kind, executed = "autonomous", proposed
+            intervened = decision.action is not None and decision.action != proposed
+
+        next_obs, reward, terminated, truncated, _info = self.env.step(executed)
+        if self.condition != "autonomous":
+            self.learner.learn(obs, executed)
+
+        record = StepRecord(
+            step=self.step_index,
+            state=_as_state(obs),
+            proposed_action=proposed,
+            scores=tuple(float(s) for s in proposal.scores),
+            confidence=float(proposal.confidence),
+            decision=kind,
+            supervisor_action=decision.action,
+            executed_action=executed,
+            intervened=bool(intervened),
+            state_after=_as_state(next_obs),
+            reward=float(reward),
+            response_time_ms=decision.response_time_ms,
+        )
+        self.step_index += 1
+        self._pending = None
+        if terminated or truncated:
+            next_obs, _info = self.env.reset()
+        self._obs = np.asarray(next_obs, dtype=np.float32)
+        return record
+
+    def step(self, supervisor: Supervisor | None) -> StepRecord:
+        """One full step with a supervisor callable (``None``: nobody is asked)."""
+        proposal = self.propose()
+        answer = supervisor(self.observation, int(proposal.action)) if supervisor is not None else None
+        if supervisor is None and self.condition == "supervised":
+            raise ValueError("the supervised condition needs a supervisor")
+        return self.decide(answer)
+
+    def replay(self, record: StepRecord) -> StepRecord:
+        """Re-apply a logged step (resume from the decision log); fails loudly on any divergence."""
+        if record.step != self.step_index:
+            raise ValueError(f"replaying step {record.step} but the interaction is at step {self.step_index}")
+        proposal = self.propose()
+        if int(proposal.action) != record.proposed_action:
+            raise ValueError(
+                f"replay diverged at step {record.step}: the learner now proposes {proposal.action}, "
+                f"the log says {record.proposed_action}"
+            )
+        answer: int | None
+        if record.decision == "timed_out":
+            answer = None
+        elif record.decision == "autonomous":
+            answer = record.supervisor_action
+        else:
+            answer = record.executed_action
+        replayed = self.decide(Decision(answer, record.response_time_ms))
+        if replayed.executed_action != record.executed_action:
+            raise ValueError(f"replay diverged at step {record.step}: executed action differs from the log")
+        return replayed
+
+
+def iterate(
+    env: Any,
+    learner: Learner,
+    supervisor: Supervisor | None,
+    steps: int,
+    seed: int | None,
+    condition: Condition = "supervised",
+) -> Iterator[StepRecord]:
+    """The records of a fresh interaction, one at a time (for progress bars and streaming)."""
+    if steps <= 0:
+        raise ValueError(f"steps must be positive, got {steps}")
+    interaction = Interaction(env, learner, condition=condition)
+    interaction.reset(seed=seed)
+    for _ in range(steps):
+        yield interaction.step(supervisor)
+
+
+def run(
+    env: Any,
+    learner: Learner,
+    supervisor: Supervisor | None,
+    steps: int,
+    seed: int | None,
+    condition: Condition = "supervised",
+) -> list[StepRecord]:
+    """Run a fresh interaction for ``steps`` steps; ``seed`` seeds the environment's reset.
+
+    Works with any Gymnasium env whose observation is 3 values and whose actions are
+    ``Discrete(3)``. The learner and the supervisor carry their own seeds.
+    """
+    return list(iterate(env, learner, supervisor, steps, seed, condition))

@@ -1,0 +1,36 @@
+"""Learners: ``make_learner(name, seed=...)`` builds one by name.
+
+- ``paper``: the paper's MLP 3-9-3, backpropagation on each decision, winner-takes-all.
+- ``sparc`` (default): our best learner (see ``docs/learners.md``).
+- ``random``: uniform proposals, the paper's baseline.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+from app.learner.base import Learner
+from app.learner.random import RandomLearner
+
+LEARNERS: tuple[str, ...] = ("sparc", "paper", "random")
+DEFAULT_LEARNER = "sparc"
+
+
+def make_learner(name: str = DEFAULT_LEARNER, *, seed: int | None = None, **config: Any) -> Learner:
+    """A fresh learner by name; ``config`` overrides fields of its config dataclass."""
+    if name == "random":
+        if config:
+            raise ValueError(f"the random learner takes no config, got {sorted(config)}")
+        return RandomLearner(seed=seed)
+    if name == "paper":
+        from app.learner.paper import PaperLearner, PaperConfig
+
+        return PaperLearner(PaperConfig(**config), seed=seed)
+    if name == "sparc":
+        from app.learner.sparc import SparcConfig, SparcLearner
+
+        return SparcLearner(SparcConfig(**config), seed=seed)
+    raise ValueError(f"unknown learner {name!r}: expected one of {', '.join(LEARNERS)}")
+
+
+__all__ = ["DEFAULT_LEARNER", "LEARNERS", "Learner", "make_learner"]

@@ -1,0 +1,186 @@
+"""The simulated child: a Gymnasium environment after the paper's minimal child model.
+
+The paper's figure 2 (the model) is missing from its text; ``docs/child-model.md`` gives the
+equations below, the constants and why they were chosen. In short, every step:
+
+1. engagement and motivation fall, whatever the robot does (``decay``);
+2. the robot's action acts on the child, judged on the state *before* the step:
+   encouragement raises motivation, waving raises engagement, and a proposition is a good
+   classification (performance rises) when motivation and engagement are both at or above the
+   child's thresholds, a bad one (performance falls) otherwise;
+3. values are clipped to [0, 1] and rounded to float32, so the observation *is* the state.
+
+Every amplitude is drawn from a normal distribution with the env's own ``np_random``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass, replace
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+
+from app.domain import Action
+
+
+@dataclass(frozen=True, slots=True)
+class ChildProfile:
+    """The thresholds a proposition needs to be a good classification."""
+
+    motivation_threshold: float
+    engagement_threshold: float
+    name: str = "custom"
+
+    def __post_init__(self) -> None:
+        for field in ("motivation_threshold", "engagement_threshold"):
+            value = getattr(self, field)
+            if isinstance(value, bool) or not isinstance(value, int | float) or not 0.0 <= value <= 1.0:
+                raise ValueError(f"{field} must be a number in [0, 1], got {value!r}")
+
+
+PROFILES: dict[str, ChildProfile] = {
+    "high": ChildProfile(0.6, 0.6, "high"),
+    "asymmetric": ChildProfile(0.9, 0.6, "asymmetric"),
+    "low": ChildProfile(0.9, 0.9, "low"),
+}
+"""The paper's three children: highly, asymmetrically and lowly responsive."""
+
+
+def get_profile(name: str) -> ChildProfile:
+    """A named profile; ``ValueError`` lists the known ones."""
+    try:
+        return PROFILES[name]
+    except KeyError:
+        raise ValueError(f"unknown child profile {name!r}: expected one of {', '.join(PROFILES)}") from None
+
+
+@dataclass(frozen=True, slots=True)
+class ChildDynamics:
+    """The constants of the child model (mean, standard deviation of each amplitude)."""
+
+    decay_mean: float = 0.05
+    """Per-step fall of engagement and of motivation (each drawn separately)."""
+    decay_std: float = 0.015
+    boost_mean: float = 0.12
+    """Rise of motivation after encouragement, of engagement after waving."""
+    boost_std: float = 0.04
+    learn_mean: float = 0.01
+    """Fraction of the remaining way to 1 (good) or to 0 (bad) that performance moves per proposition."""
+    learn_std: float = 0.004
+    initial_performance: float = 0.3
+    initial_low: float = 0.3
+    """Engagement and motivation start uniform in [initial_low, initial_high]."""
+    initial_high: float = 0.9
+
+
+def _f32(x: float) -> float:
+    return float(np.float32(x))
+
+
+class ChildEnv(gym.Env[np.ndarray, np.int64]):
+    """A simulated child playing a categorisation game with the robot.
+
+    Observation ``Box(0, 1, (3,), float32)`` = (performance, engagement, motivation);
+    actions ``Discrete(3)`` = 0 encouragement, 1 waving, 2 proposition; reward = change in
+    performance. The episode never terminates; ``max_steps`` truncates it if given.
+    """
+
+    metadata: dict[str, Any] = {"render_modes": []}  # noqa: RUF012 - gymnasium's convention
+
+    def __init__(
+        self,
+        profile: str | ChildProfile = "high",
+        *,
+        dynamics: ChildDynamics | None = None,
+        max_steps: int | None = None,
+    ) -> None:
+        self.profile = get_profile(profile) if isinstance(profile, str) else profile
+        self.dynamics = dynamics or ChildDynamics()
+        if max_steps is not None and max_steps <= 0:
+            raise ValueError(f"max_steps must be positive, got {max_steps}")
+        self.max_steps = max_steps
+        self.observation_space = spaces.Box(0.0, 1.0, shape=(3,), dtype=np.float32)
+        self.action_space = spaces.Discrete(3)
+        self._state = np.zeros(3, dtype=np.float64)
+        self._steps = 0
+
+    # -- gymnasium API ---------------------------------------------------------------------
+
+    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):  # type: ignore[override]
+        """Start a new game; ``options={"state": (p, e, m)}`` sets the initial state."""
+        super().reset(seed=seed)
+        d = self.dynamics
+        if options and "state" in options:
+            state = np.asarray(options["state"], dtype=np.float64)
+            if state.shape != (3,) or not np.all((state >= 0) & (state <= 1)):
+                raise ValueError("options['state'] must be 3 values in [0, 1]")
+        else:
+            e, m = self.np_random.uniform(d.initial_low, d.initial_high, size=2)
+            state = np.array([d.initial_performance, e, m])
+        self._state = self._round(state)
+        self._steps = 0
+        return self._obs(), self._info(good=None)
+
+    def step(self, action):  # type: ignore[override]
+        """Apply one robot action; returns ``(obs, reward, terminated, truncated, info)``."""
+        act = Action(int(action))
+        d, rng = self.dynamics, self.np_random
+        p, e, m = (float(v) for v in self._state)
+        good: bool | None = None
+
+        if act is Action.PROPOSITION:
+            good = m >= self.profile.motivation_threshold and e >= self.profile.engagement_threshold
+            rate = max(0.0, rng.normal(d.learn_mean, d.learn_std))
+            p = p + rate * (1.0 - p) if good else p - rate * p
+        elif act is Action.ENCOURAGEMENT:
+            m += rng.normal(d.boost_mean, d.boost_std)
+        else:
+            e += rng.normal(d.boost_mean, d.boost_std)
+
+        # Time passes whatever the robot does; the fall is never negative (monotonic).
+        e -= max(0.0, rng.normal(d.decay_mean, d.decay_std))
+        m -= max(0.0, rng.normal(d.decay_mean, d.decay_std))
+
+        before = float(self._state[0])
+        self._state = self._round(np.array([p, e, m]))
+        self._steps += 1
+        truncated = self.max_steps is not None and self._steps >= self.max_steps
+        return self._obs(), float(self._state[0]) - before, False, truncated, self._info(good=good)
+
+    # -- save and restore --------------------------------------------------------------------
+
+    def get_state(self) -> dict[str, Any]:
+        """The env's whole state (values, step count, RNG), JSON-serialisable."""
+        return {
+            "state": [float(v) for v in self._state],
+            "steps": self._steps,
+            "rng": self.np_random.bit_generator.state,
+            "profile": asdict(self.profile),
+            "dynamics": asdict(self.dynamics),
+        }
+
+    def set_state(self, saved: dict[str, Any]) -> None:
+        """Restore what :meth:`get_state` returned; the next steps are bit-identical."""
+        self.profile = ChildProfile(**saved["profile"])
+        self.dynamics = replace(ChildDynamics(), **saved["dynamics"])
+        self._state = np.asarray(saved["state"], dtype=np.float64)
+        self._steps = int(saved["steps"])
+        rng = np.random.Generator(np.random.PCG64())
+        rng.bit_generator.state = saved["rng"]
+        self._np_random = rng
+
+    # -- helpers -----------------------------------------------------------------------------
+
+    @staticmethod
+    def _round(state: np.ndarray) -> np.ndarray:
+        # Rounding the state to float32 makes the observation exactly the state, so an
+        # omniscient supervisor reading the observation sees what the child's rule sees.
+        return np.clip(state, 0.0, 1.0).astype(np.float32).astype(np.float64)
+
+    def _obs(self) -> np.ndarray:
+        return self._state.astype(np.float32)
+
+    def _info(self, *, good: bool | None) -> dict[str, Any]:
+        return {"good_proposition": good, "profile": self.profile.name}
