@@ -8,8 +8,10 @@ from __future__ import annotations
 
 import sys
 
-import click
 import typer
+
+# typer >= 0.2x vendors click; its exceptions derive from TyperException.
+from typer import Abort, Exit, TyperException
 
 cli = typer.Typer(
     name="sparc",
@@ -18,6 +20,11 @@ cli = typer.Typer(
     add_completion=False,
     pretty_exceptions_enable=False,
 )
+
+
+@cli.callback()
+def _root() -> None:
+    """SPARC Studio: a robot learns social action selection under a human supervisor."""
 
 
 class CliError(Exception):
@@ -52,13 +59,16 @@ def main(argv: list[str] | None = None) -> int:
     except CliError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
-    except click.exceptions.Abort:
+    except Abort:
         print("error: aborted", file=sys.stderr)
         return 130
-    except click.exceptions.Exit as exc:
-        return int(exc.exit_code or 0)
-    except click.ClickException as exc:
-        print(f"error: {exc.format_message()}", file=sys.stderr)
+    except Exit as exc:
+        return int(getattr(exc, "exit_code", 0) or 0)
+    except TyperException as exc:
+        if type(exc).__name__ == "NoArgsIsHelpError":
+            return 0  # the help was printed: asking for it is not an error
+        message = exc.format_message() if hasattr(exc, "format_message") else str(exc)
+        print(f"error: {message}", file=sys.stderr)
         return 2
     return int(result) if isinstance(result, int) else 0
 

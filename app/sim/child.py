@@ -108,7 +108,7 @@ class ChildEnv(gym.Env[np.ndarray, np.int64]):
 
     # -- gymnasium API ---------------------------------------------------------------------
 
-    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):  # type: ignore[override]
+    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
         """Start a new game; ``options={"state": (p, e, m)}`` sets the initial state."""
         super().reset(seed=seed)
         d = self.dynamics
@@ -123,7 +123,7 @@ class ChildEnv(gym.Env[np.ndarray, np.int64]):
         self._steps = 0
         return self._obs(), self._info(good=None)
 
-    def step(self, action):  # type: ignore[override]
+    def step(self, action):
         """Apply one robot action; returns ``(obs, reward, terminated, truncated, info)``."""
         act = Action(int(action))
         d, rng = self.dynamics, self.np_random

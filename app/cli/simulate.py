@@ -1,0 +1,124 @@
+"""``sparc simulate``: the paper's experiment, headless, with a CSV, two figures and a summary."""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+from typing import Annotated
+
+import typer
+
+from app.cli import fail
+
+DEFAULT_PROFILES = ["high", "asymmetric", "low"]
+
+
+def _writable_folder(path: Path) -> Path:
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+        probe = path / ".sparc-write-probe"
+        probe.write_text("")
+        probe.unlink()
+    except OSError as exc:
+        raise fail(f"cannot write to output folder {str(path)!r}: {exc.strerror or exc}") from None
+    return path
+
+
+def simulate(
+    profile: Annotated[
+        list[str] | None,
+        typer.Option(
+            "--profile",
+            "-p",
+            help="Child profile: high, asymmetric, low, or custom thresholds MOTIVATION,ENGAGEMENT "
+            "(e.g. 0.7,0.5). Repeat for several. Default: high, asymmetric, low.",
+        ),
+    ] = None,
+    learner: Annotated[str, typer.Option("--learner", "-l", help="sparc, paper or random.")] = "sparc",
+    seeds: Annotated[int, typer.Option(help="Seeds per profile (0, 1, ... seeds-1).")] = 20,
+    steps: Annotated[int, typer.Option(help="Steps per run.")] = 1000,
+    condition: Annotated[str, typer.Option(help="supervised, unsupervised or autonomous.")] = "supervised",
+    baseline: Annotated[
+        bool,
+        typer.Option(help="Add the paper's baseline: random proposals, unsupervised, on the high child."),
+    ] = True,
+    out: Annotated[Path, typer.Option("--out", "-o", help="Output folder.")] = Path("results"),
+    jobs: Annotated[int | None, typer.Option(help="Worker processes (default: one per core).")] = None,
+    quiet: Annotated[bool, typer.Option("--quiet", "-q", help="No progress bar.")] = False,
+) -> None:
+    """Run the paper's experiment and write results.csv, figure5.png, figure4.png and summary.md."""
+    from app.experiment import build_specs, parse_profile
+
+    try:
+        profiles = [parse_profile(p) for p in (profile or DEFAULT_PROFILES)]
+        specs = build_specs(profiles, learner, seeds, steps, condition, baseline=baseline)  # type: ignore[arg-type]
+    except ValueError as exc:
+        raise fail(str(exc)) from None
+    if jobs is not None and jobs <= 0:
+        raise fail(f"jobs must be positive, got {jobs}")
+    folder = _writable_folder(out)
+    _run_and_report(specs, folder, jobs=jobs, quiet=quiet)
+
+
+def _run_and_report(specs, folder: Path, *, jobs: int | None, quiet: bool) -> None:
+    import pyarrow as pa
+    import pyarrow.csv as pacsv
+    from rich.console import Console
+    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
+
+    from app.experiment import run_many, summarise, tidy_rows
+    from app.figures import figure4, figure5
+
+    console = Console(stderr=True)
+    started = time.perf_counter()
+    with Progress(
+        TextColumn("[bold]simulating[/bold]"),
+        BarColumn(),
+        MofNCompleteColumn(),
+        TextColumn("runs"),
+        TimeRemainingColumn(),
+        console=console,
+        disable=quiet,
+        transient=False,
+    ) as progress:
+        task = progress.add_task("runs", total=len(specs))
+        results = run_many(specs, jobs=jobs, on_result=lambda _r: progress.advance(task))
+    elapsed = time.perf_counter() - started
+
+    csv_path = folder / "results.csv"
+    pacsv.write_csv(pa.Table.from_pydict(tidy_rows(results)), csv_path)
+    fig5 = figure5(results, folder / "figure5.png")
+    fig4 = figure4(results[0], folder / "figure4.png")
+    rows = summarise(results)
+    table = summary_markdown(rows)
+    (folder / "summary.md").write_text(table + "\n")
+
+    total_steps = sum(len(r.records) for r in results)
+    typer.echo(table)
+    typer.echo(
+        f"\n{len(results)} runs, {total_steps:,} steps in {elapsed:.1f} s "
+        f"({total_steps / max(elapsed, 1e-9):,.0f} steps/s)"
+    )
+    typer.echo(f"wrote {csv_path}, {fig5}, {fig4}, {folder / 'summary.md'}")
+
+
+def summary_markdown(rows) -> str:
+    """The summary as a Markdown table (printed and written beside the data)."""
+    lines = [
+        "| condition | profile | learner | runs | interventions (mean ± sd) | rate, first 100 | "
+        "rate, last 200 | performance start → end |",
+        "|---|---|---|---:|---:|---:|---:|---:|",
+    ]
+    for r in rows:
+        condition, profile, learner = r.label.split("/")
+        lines.append(
+            f"| {condition} | {profile} | {learner} | {r.runs} | "
+            f"{r.interventions_mean:.1f} ± {r.interventions_std:.1f} | {100 * r.rate_first_100:.1f} % | "
+            f"{100 * r.rate_last_200:.2f} % | {r.performance_start:.2f} → {r.performance_end:.2f} |"
+        )
+    return "\n".join(lines)
+
+
+def register(cli: typer.Typer) -> None:
+    """Add ``simulate`` to the CLI."""
+    cli.command("simulate")(simulate)
