@@ -1,0 +1,26 @@
+"""Storage errors: each one says what is wrong in a sentence a user can act on."""
+
+from __future__ import annotations
+
+
+class StoreError(Exception):
+    """A storage problem a user can act on (the CLI prints it and exits with code 2)."""
+
+
+class SessionNotFound(StoreError, KeyError):
+    """No session has this id."""
+
+    def __init__(self, session_id: str) -> None:
+        super().__init__(f"no session with id {session_id!r}")
+        self.session_id = session_id
+
+    def __str__(self) -> str:  # KeyError would quote the message
+        return str(self.args[0])
+
+
+class IncompatibleDatabase(StoreError):
+    """The file is not a database, or its schema is newer than this code."""
+
+
+class InvalidSpec(StoreError, ValueError):
+    """A session's settings are out of range or unknown."""

@@ -1,0 +1,164 @@
+"""The schema: SQLAlchemy 2 typed models for sessions, their steps and learner checkpoints.
+
+Times are stored as UTC. SQLite has no time-zone type, so :class:`UTCDateTime` converts every
+value to UTC on the way in and attaches UTC on the way out; PostgreSQL stores ``timestamptz``.
+Floats are ``DOUBLE PRECISION`` so that the float32 states and scores come back bit for bit.
+"""
+
+from __future__ import annotations
+
+from datetime import UTC, datetime
+from typing import Any
+
+from sqlalchemy import (
+    JSON,
+    BigInteger,
+    Boolean,
+    CheckConstraint,
+    DateTime,
+    Double,
+    ForeignKey,
+    Index,
+    Integer,
+    LargeBinary,
+    MetaData,
+    SmallInteger,
+    String,
+    TypeDecorator,
+)
+from sqlalchemy.engine import Dialect
+from sqlalchemy.orm import DeclarativeBase, Mapped, mapped_column
+
+#: Names for every constraint and index, so that migrations (and SQLite batch operations,
+#: which recreate tables) can refer to them.
+NAMING_CONVENTION = {
+    "ix": "ix_%(column_0_label)s",
+    "uq": "uq_%(table_name)s_%(column_0_name)s",
+    "ck": "ck_%(table_name)s_%(constraint_name)s",
+    "fk": "fk_%(table_name)s_%(column_0_name)s_%(referred_table_name)s",
+    "pk": "pk_%(table_name)s",
+}
+
+STATUSES: tuple[str, ...] = ("running", "paused", "ended")
+SUPERVISOR_KINDS: tuple[str, ...] = ("person", "script", "api")
+
+
+class UTCDateTime(TypeDecorator[datetime]):
+    """An aware UTC datetime on every backend; naive values are refused."""
+
+    impl = DateTime(timezone=True)
+    cache_ok = True
+
+    def process_bind_param(self, value: datetime | None, dialect: Dialect) -> datetime | None:
+        if value is None:
+            return None
+        if value.tzinfo is None:
+            raise ValueError(f"naive datetime {value!r}: storage needs aware (UTC) datetimes")
+        value = value.astimezone(UTC)
+        # SQLite stores the text without an offset; keep it naive UTC there.
+        return value.replace(tzinfo=None) if dialect.name == "sqlite" else value
+
+    def process_result_value(self, value: datetime | None, dialect: Dialect) -> datetime | None:
+        if value is None:
+            return None
+        if value.tzinfo is None:
+            return value.replace(tzinfo=UTC)
+        return value.astimezone(UTC)
+
+
+class Base(DeclarativeBase):
+    """The declarative base; its metadata carries the naming convention."""
+
+    metadata = MetaData(naming_convention=NAMING_CONVENTION)
+
+
+class SessionModel(Base):
+    """One supervised interaction with one (simulated) child."""
+
+    __tablename__ = "sessions"
+    __table_args__ = (
+        CheckConstraint("status IN ('running', 'paused', 'ended')", name="status"),
+        CheckConstraint("supervisor_kind IN ('person', 'script', 'api')", name="supervisor_kind"),
+        CheckConstraint("condition IN ('supervised', 'unsupervised', 'autonomous')", name="condition"),
+        CheckConstraint("step_count >= 0", name="step_count"),
+        Index("ix_sessions_created_at", "created_at"),
+    )
+
+    id: Mapped[str] = mapped_column(String(32), primary_key=True)
+    name: Mapped[str] = mapped_column(String(200))
+    created_at: Mapped[datetime] = mapped_column(UTCDateTime())
+    ended_at: Mapped[datetime | None] = mapped_column(UTCDateTime())
+    profile: Mapped[str] = mapped_column(String(40))
+    motivation_threshold: Mapped[float] = mapped_column(Double())
+    engagement_threshold: Mapped[float] = mapped_column(Double())
+    learner: Mapped[str] = mapped_column(String(40))
+    learner_config: Mapped[dict[str, Any]] = mapped_column(JSON())
+    seed: Mapped[int] = mapped_column(BigInteger())
+    countdown_s: Mapped[float | None] = mapped_column(Double())
+    condition: Mapped[str] = mapped_column(String(20))
+    supervisor_kind: Mapped[str] = mapped_column(String(10))
+    pretrained: Mapped[str | None] = mapped_column(String(500))
+    status: Mapped[str] = mapped_column(String(10))
+    step_count: Mapped[int] = mapped_column(Integer())
+    interventions: Mapped[int] = mapped_column(Integer())
+    pending_proposal_id: Mapped[str | None] = mapped_column(String(64))
+    pending_step: Mapped[int | None] = mapped_column(Integer())
+    pending_proposed_at: Mapped[datetime | None] = mapped_column(UTCDateTime())
+    pending_deadline: Mapped[datetime | None] = mapped_column(UTCDateTime())
+
+
+class StepModel(Base):
+    """One executed step of a session: the decision log, the source of truth for resume."""
+
+    __tablename__ = "steps"
+    __table_args__ = (
+        CheckConstraint(
+            "decision IN ('accepted', 'overridden', 'timed_out', 'autonomous')", name="decision"
+        ),
+        CheckConstraint("proposed_action BETWEEN 0 AND 2", name="proposed_action"),
+        CheckConstraint("executed_action BETWEEN 0 AND 2", name="executed_action"),
+        CheckConstraint("step >= 0", name="step"),
+    )
+
+    session_id: Mapped[str] = mapped_column(
+        String(32), ForeignKey("sessions.id", ondelete="CASCADE"), primary_key=True
+    )
+    step: Mapped[int] = mapped_column(Integer(), primary_key=True)
+    performance: Mapped[float] = mapped_column(Double())
+    engagement: Mapped[float] = mapped_column(Double())
+    motivation: Mapped[float] = mapped_column(Double())
+    proposed_action: Mapped[int] = mapped_column(SmallInteger())
+    score_encouragement: Mapped[float] = mapped_column(Double())
+    score_waving: Mapped[float] = mapped_column(Double())
+    score_proposition: Mapped[float] = mapped_column(Double())
+    confidence: Mapped[float] = mapped_column(Double())
+    decision: Mapped[str] = mapped_column(String(12))
+    supervisor_action: Mapped[int | None] = mapped_column(SmallInteger())
+    executed_action: Mapped[int] = mapped_column(SmallInteger())
+    intervened: Mapped[bool] = mapped_column(Boolean(create_constraint=False))
+    reward: Mapped[float] = mapped_column(Double())
+    response_time_ms: Mapped[float | None] = mapped_column(Double())
+    proposal_id: Mapped[str | None] = mapped_column(String(64))
+    proposed_at: Mapped[datetime | None] = mapped_column(UTCDateTime())
+    deadline: Mapped[datetime | None] = mapped_column(UTCDateTime())
+    decided_at: Mapped[datetime | None] = mapped_column(UTCDateTime())
+    performance_after: Mapped[float] = mapped_column(Double())
+    engagement_after: Mapped[float] = mapped_column(Double())
+    motivation_after: Mapped[float] = mapped_column(Double())
+
+
+class CheckpointModel(Base):
+    """A cache of a session's env and learner state after ``step`` steps (``torch.save`` bytes).
+
+    Only a cache: the steps are the truth. Resume starts from the latest checkpoint and replays
+    the steps after it; a checkpoint at step 0 keeps a pretrained model's weights with the session.
+    """
+
+    __tablename__ = "checkpoints"
+
+    session_id: Mapped[str] = mapped_column(
+        String(32), ForeignKey("sessions.id", ondelete="CASCADE"), primary_key=True
+    )
+    step: Mapped[int] = mapped_column(Integer(), primary_key=True)
+    created_at: Mapped[datetime] = mapped_column(UTCDateTime())
+    payload: Mapped[bytes] = mapped_column(LargeBinary())

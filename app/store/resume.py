@@ -1,0 +1,95 @@
+"""Rebuilding a session: its child and learner from the settings and seed, then its decision log.
+
+The decision log is the source of truth. :func:`resume_interaction` makes a fresh env and
+learner exactly as :func:`build_interaction` made them when the session started, then
+``Interaction.replay`` re-applies every stored step: the env's values and RNG and the learner's
+weights, optimiser and RNG come out as they were, so the next proposal is the one that was
+pending (the pending proposal's id and deadline are on the session row).
+
+A checkpoint at step 0 holds a pretrained learner's state, so a session does not depend on its
+model file staying where it was.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+from app.engine import Interaction
+from app.learner import make_learner
+from app.sim.child import ChildEnv, ChildProfile
+from app.store.errors import StoreError
+from app.store.pretrained import dumps, load_model, loads
+from app.store.repository import SessionInfo, SessionSpec, Store
+
+
+def make_env(spec: SessionSpec) -> ChildEnv:
+    """The session's simulated child."""
+    assert spec.motivation_threshold is not None and spec.engagement_threshold is not None
+    profile = ChildProfile(spec.motivation_threshold, spec.engagement_threshold, spec.profile)
+    return ChildEnv(profile)
+
+
+def load_pretrained_state(spec: SessionSpec) -> dict[str, Any] | None:
+    """The state dict of the session's pretrained model (``None`` if it has none)."""
+    if spec.pretrained is None:
+        return None
+    name, _config, state, _metadata = load_model(spec.pretrained)
+    if name != spec.learner:
+        raise StoreError(
+            f"the model {spec.pretrained!r} is a {name!r} learner, but the session uses {spec.learner!r}"
+        )
+    return state
+
+
+def build_interaction(spec: SessionSpec, pretrained_state: dict[str, Any] | None = None) -> Interaction:
+    """A fresh interaction for the session's settings: env and learner seeded, env reset.
+
+    ``pretrained_state`` is loaded into the learner; without it, ``spec.pretrained`` is read
+    from its file.
+    """
+    spec.validate()
+    try:
+        learner = make_learner(spec.learner, seed=spec.seed, **spec.learner_config)
+    except (TypeError, ValueError) as err:
+        raise StoreError(f"cannot make the {spec.learner!r} learner: {err}") from err
+    if pretrained_state is None and spec.pretrained is not None:
+        pretrained_state = load_pretrained_state(spec)
+    if pretrained_state is not None:
+        try:
+            learner.load_state_dict(pretrained_state)
+        except (KeyError, RuntimeError, ValueError, TypeError) as err:
+            raise StoreError(
+                f"the pretrained model does not fit the {spec.learner!r} learner: {err}"
+            ) from err
+    interaction = Interaction(make_env(spec), learner, condition=spec.condition)  # type: ignore[arg-type]
+    interaction.reset(seed=spec.seed)
+    return interaction
+
+
+def start_session(store: Store, spec: SessionSpec) -> tuple[SessionInfo, Interaction]:
+    """Create the session and its interaction; a pretrained model's state is kept in the database."""
+    state = load_pretrained_state(spec)
+    interaction = build_interaction(spec, state)
+    info = store.create_session(spec)
+    if state is not None:
+        store.save_checkpoint(info.id, 0, dumps({"learner": state}))
+    return info, interaction
+
+
+def resume_interaction(store: Store, session_id: str) -> Interaction:
+    """The session's interaction as it stood after its last stored step."""
+    info = store.get_session(session_id)
+    state = None
+    if info.spec.pretrained is not None:
+        if 0 in store.checkpoints(session_id):
+            payload = loads(store.load_checkpoint(session_id, 0), what="the session's pretrained model")
+            state = payload["learner"]
+        else:
+            state = load_pretrained_state(info.spec)
+    interaction = build_interaction(info.spec, state)
+    for record in store.step_records(session_id):
+        try:
+            interaction.replay(record)
+        except ValueError as err:
+            raise StoreError(f"cannot resume session {session_id}: {err}") from err
+    return interaction

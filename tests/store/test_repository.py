@@ -1,0 +1,205 @@
+"""The store: sessions and steps round-trip exactly, counters and pending proposals move together."""
+
+from __future__ import annotations
+
+import threading
+from datetime import UTC, datetime, timedelta
+
+import pytest
+
+from app.engine import StepRecord, run
+from app.learner import make_learner
+from app.sim import ChildEnv
+from app.store import InvalidSpec, SessionNotFound, SessionSpec, Store, StoreError
+from app.supervisor import ScriptedSupervisor
+
+
+def records(n: int = 30, seed: int = 1, learner: str = "random") -> list[StepRecord]:
+    """A short supervised run (random proposals: plenty of interventions)."""
+    return run(ChildEnv("high"), make_learner(learner, seed=seed), ScriptedSupervisor(0.6, 0.6), n, seed)
+
+
+def test_create_and_get_session(store: Store) -> None:
+    spec = SessionSpec(
+        name="Alice",
+        profile="asymmetric",
+        learner="random",
+        seed=7,
+        countdown_s=None,
+        learner_config={},
+        supervisor_kind="api",
+    )
+    info = store.create_session(spec)
+    assert info.spec == spec
+    assert (spec.motivation_threshold, spec.engagement_threshold) == (0.9, 0.6)
+    assert info.status == "running" and info.step_count == 0 and info.interventions == 0
+    assert info.created_at.tzinfo is not None and info.created_at.utcoffset() == timedelta(0)
+    again = store.get_session(info.id)
+    assert again == info
+
+
+def test_custom_profile_keeps_its_thresholds(store: Store) -> None:
+    spec = SessionSpec(name="c", profile="custom", motivation_threshold=0.25, engagement_threshold=0.75)
+    assert store.get_session(store.create_session(spec).id).spec == spec
+
+
+@pytest.mark.parametrize(
+    ("changes", "message"),
+    [
+        ({"profile": "medium"}, "unknown child profile"),
+        ({"profile": "custom"}, "motivation_threshold"),
+        ({"motivation_threshold": 1.5}, "motivation_threshold"),
+        ({"learner": "oracle"}, "unknown learner"),
+        ({"seed": -1}, "seed"),
+        ({"countdown_s": 0}, "countdown_s"),
+        ({"condition": "chaotic"}, "unknown condition"),
+        ({"supervisor_kind": "robot"}, "supervisor kind"),
+        ({"name": ""}, "name"),
+    ],
+)
+def test_bad_specs_are_refused(store: Store, changes: dict, message: str) -> None:
+    spec = SessionSpec(**{"name": "x", **changes})
+    with pytest.raises(InvalidSpec, match=message):
+        store.create_session(spec)
+    assert store.list_sessions() == []
+
+
+def test_unknown_session(store: Store) -> None:
+    with pytest.raises(SessionNotFound, match="no session with id 'nope'"):
+        store.get_session("nope")
+    with pytest.raises(SessionNotFound):
+        store.steps("nope")
+    with pytest.raises(SessionNotFound):
+        store.append_step("nope", records(1)[0])
+
+
+def test_steps_round_trip_exactly(store: Store) -> None:
+    info = store.create_session(SessionSpec(name="r", learner="random"))
+    logged = records(30)
+    t0 = datetime(2026, 1, 2, 3, 4, 5, 678901, tzinfo=UTC)
+    for i, record in enumerate(logged):
+        info = store.append_step(
+            info.id,
+            record,
+            proposal_id=f"p{i}",
+            proposed_at=t0 + timedelta(seconds=i),
+            deadline=t0 + timedelta(seconds=i + 3),
+            decided_at=t0 + timedelta(seconds=i, milliseconds=900),
+        )
+    assert store.step_records(info.id) == logged
+    assert info.step_count == 30
+    assert info.interventions == sum(r.intervened for r in logged) > 0
+    rows = store.steps(info.id)
+    assert rows[5].proposal_id == "p5"
+    assert rows[5].proposed_at == t0 + timedelta(seconds=5)
+    assert rows[5].decided_at is not None and rows[5].decided_at.tzinfo is not None
+    assert store.steps(info.id, start=28)[0].step == 28
+
+
+def test_append_steps_batch(store: Store) -> None:
+    info = store.create_session(SessionSpec(name="b", learner="random", supervisor_kind="script"))
+    logged = records(50)
+    info = store.append_steps(info.id, logged[:20])
+    info = store.append_steps(info.id, logged[20:])
+    assert info.step_count == 50
+    assert store.step_records(info.id) == logged
+
+
+def test_steps_must_come_in_order(store: Store) -> None:
+    info = store.create_session(SessionSpec(name="o", learner="random"))
+    logged = records(3)
+    store.append_step(info.id, logged[0])
+    with pytest.raises(StoreError, match="next one is step 1"):
+        store.append_step(info.id, logged[0])
+    with pytest.raises(StoreError, match="next one is step 1"):
+        store.append_steps(info.id, logged[2:])
+    assert store.get_session(info.id).step_count == 1
+    assert len(store.steps(info.id)) == 1
+
+
+def test_pending_proposal_is_cleared_by_the_step(store: Store) -> None:
+    info = store.create_session(SessionSpec(name="p", learner="random"))
+    now = datetime.now(UTC)
+    store.set_pending(
+        info.id, proposal_id="abc", step=0, proposed_at=now, deadline=now + timedelta(seconds=3)
+    )
+    pending = store.get_session(info.id)
+    assert pending.pending_proposal_id == "abc" and pending.pending_step == 0
+    assert pending.pending_deadline == now + timedelta(seconds=3)
+    after = store.append_step(info.id, records(1)[0], proposal_id="abc", proposed_at=now)
+    assert after.pending_proposal_id is None and after.pending_deadline is None
+    with pytest.raises(StoreError, match="next one is step 1"):
+        store.set_pending(info.id, proposal_id="x", step=0, proposed_at=now, deadline=None)
+
+
+def test_status_and_ended_at(store: Store) -> None:
+    info = store.create_session(SessionSpec(name="s", learner="random"))
+    assert store.set_status(info.id, "paused").status == "paused"
+    assert store.set_status(info.id, "running").status == "running"
+    ended = store.set_status(info.id, "ended")
+    assert ended.status == "ended" and ended.ended_at is not None
+    with pytest.raises(StoreError, match="has ended"):
+        store.set_status(info.id, "running")
+    with pytest.raises(StoreError, match="has ended"):
+        store.append_step(info.id, records(1)[0])
+    with pytest.raises(StoreError, match="unknown status"):
+        store.set_status(info.id, "sleeping")
+
+
+def test_list_sessions_filters(store: Store) -> None:
+    t = datetime(2026, 5, 1, tzinfo=UTC)
+    a = store.create_session(SessionSpec(name="a", profile="high", learner="random"), created_at=t)
+    b = store.create_session(
+        SessionSpec(name="b", profile="low", learner="paper"), created_at=t + timedelta(days=1)
+    )
+    c = store.create_session(
+        SessionSpec(name="c", profile="low", learner="random", condition="unsupervised"),
+        created_at=t + timedelta(days=2),
+    )
+    store.set_status(c.id, "ended")
+
+    def ids(**kw: object) -> list[str]:
+        return [s.id for s in store.list_sessions(**kw)]  # type: ignore[arg-type]
+
+    assert ids() == [a.id, b.id, c.id]
+    assert ids(profile="low") == [b.id, c.id]
+    assert ids(learner="random") == [a.id, c.id]
+    assert ids(condition="unsupervised") == [c.id]
+    assert ids(since=t + timedelta(hours=12)) == [b.id, c.id]
+    assert ids(until=t + timedelta(hours=12)) == [a.id]
+    assert ids(status="ended") == [c.id]
+    assert ids(profile=["high", "low"], learner="paper") == [b.id]
+    with pytest.raises(StoreError, match="aware"):
+        store.list_sessions(since=datetime(2026, 1, 1))
+
+
+def test_concurrent_writers_from_threads(store: Store) -> None:
+    sessions = [store.create_session(SessionSpec(name=f"t{i}", learner="random")) for i in range(4)]
+    logs = {s.id: records(25, seed=i) for i, s in enumerate(sessions)}
+    errors: list[BaseException] = []
+
+    def work(session_id: str) -> None:
+        try:
+            for record in logs[session_id]:
+                store.append_step(session_id, record)
+        except BaseException as exc:  # pragma: no cover - reported below
+            errors.append(exc)
+
+    threads = [threading.Thread(target=work, args=(s.id,)) for s in sessions]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    assert errors == []
+    for s in sessions:
+        assert store.step_records(s.id) == logs[s.id]
+        assert store.get_session(s.id).step_count == 25
+
+
+def test_delete_session_removes_its_steps(store: Store) -> None:
+    info = store.create_session(SessionSpec(name="d", learner="random"))
+    store.append_steps(info.id, records(5))
+    store.save_checkpoint(info.id, 0, b"x")
+    store.delete_session(info.id)
+    with pytest.raises(SessionNotFound):
+        store.get_session(info.id)
