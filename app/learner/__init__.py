@@ -7,6 +7,7 @@
 
 from __future__ import annotations
 
+from dataclasses import fields
 from typing import Any
 
 from app.learner.base import Learner
@@ -23,14 +24,26 @@ def make_learner(name: str = DEFAULT_LEARNER, *, seed: int | None = None, **conf
             raise ValueError(f"the random learner takes no config, got {sorted(config)}")
         return RandomLearner(seed=seed)
     if name == "paper":
-        from app.learner.paper import PaperLearner, PaperConfig
+        from app.learner.paper import PaperConfig, PaperLearner
 
-        return PaperLearner(PaperConfig(**config), seed=seed)
+        return PaperLearner(_config(PaperConfig, name, config), seed=seed)
     if name == "sparc":
         from app.learner.sparc import SparcConfig, SparcLearner
 
-        return SparcLearner(SparcConfig(**config), seed=seed)
+        return SparcLearner(_config(SparcConfig, name, config), seed=seed)
     raise ValueError(f"unknown learner {name!r}: expected one of {', '.join(LEARNERS)}")
+
+
+def _config(cls: Any, name: str, config: dict[str, Any]) -> Any:
+    """The config dataclass from keyword overrides; unknown keys name the known ones."""
+    known = [f.name for f in fields(cls)]
+    unknown = sorted(set(config) - set(known))
+    if unknown:
+        raise ValueError(
+            f"unknown config for the {name} learner: {', '.join(unknown)}; "
+            f"expected some of {', '.join(known)}"
+        )
+    return cls(**config)
 
 
 __all__ = ["DEFAULT_LEARNER", "LEARNERS", "Learner", "make_learner"]
