@@ -127,6 +127,12 @@ class Interaction:
         self.step_index = 0
         return _as_state(self._obs)
 
+    def set_condition(self, condition: Condition) -> None:
+        """Carry on in another condition (e.g. autonomous evaluation after supervised training)."""
+        if condition not in CONDITIONS:
+            raise ValueError(f"unknown condition {condition!r}: expected one of {', '.join(CONDITIONS)}")
+        self.condition = condition
+
     @property
     def observation(self) -> np.ndarray:
         """The current observation (call ``reset`` first)."""

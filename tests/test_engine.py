@@ -198,3 +198,19 @@ def test_bad_arguments_are_refused():
         run(ChildEnv(), make_learner("random"), None, 5, seed=0)
     with pytest.raises(RuntimeError, match="reset"):
         Interaction(ChildEnv(), make_learner("random")).propose()
+
+
+def test_an_interaction_can_carry_on_autonomously():
+    learner = CountingLearner(action=1)
+    inter = Interaction(ChildEnv("high"), learner)
+    inter.reset(seed=0)
+    sup = ScriptedSupervisor()
+    supervised = [inter.step(sup) for _ in range(10)]
+    inter.set_condition("autonomous")
+    autonomous = [inter.step(sup) for _ in range(10)]
+    assert len(learner.taught) == 10
+    assert supervised[-1].state_after == autonomous[0].state
+    assert [r.step for r in autonomous] == list(range(10, 20))
+    assert all(r.executed_action == 1 for r in autonomous)
+    with pytest.raises(ValueError, match="unknown condition"):
+        inter.set_condition("free")  # type: ignore[arg-type]
