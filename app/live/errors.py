@@ -1,0 +1,15 @@
+"""What can go wrong with a live request; the web layer maps each to an HTTP status."""
+
+from __future__ import annotations
+
+
+class LiveError(Exception):
+    """Base of the live layer's errors; the message says what is wrong, for a person."""
+
+
+class Conflict(LiveError):
+    """The request does not fit the session's current state (HTTP 409); nothing was changed."""
+
+
+class InvalidRequest(LiveError):
+    """The request is malformed: unknown action, value out of range (HTTP 422); nothing was changed."""

@@ -1,0 +1,68 @@
+"""Typed dependencies: the long-lived objects the lifespan made, reached from a request."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Annotated
+
+from fastapi import Depends, Request
+from fastapi.templating import Jinja2Templates
+
+from app.config import Settings
+from app.live.broker import Broker
+from app.live.manager import LiveManager
+from app.store import Database, Store
+
+
+@dataclass(slots=True)
+class Services:
+    """What the lifespan builds, once per app."""
+
+    settings: Settings
+    db: Database
+    store: Store
+    broker: Broker
+    manager: LiveManager
+
+
+def get_services(request: Request) -> Services:
+    """The app's services (made in the lifespan)."""
+    services: Services | None = getattr(request.app.state, "services", None)
+    if services is None:
+        raise RuntimeError("the app's lifespan has not run: use TestClient as a context manager")
+    return services
+
+
+def get_manager(request: Request) -> LiveManager:
+    """The live-session manager."""
+    return get_services(request).manager
+
+
+def get_settings(request: Request) -> Settings:
+    """The app's settings."""
+    settings: Settings = request.app.state.settings
+    return settings
+
+
+def get_store(request: Request) -> Store:
+    """The store (the one writer)."""
+    return get_services(request).store
+
+
+def get_broker(request: Request) -> Broker:
+    """The event broker."""
+    return get_services(request).broker
+
+
+def get_templates(request: Request) -> Jinja2Templates:
+    """The Jinja2 environment (autoescaped)."""
+    templates: Jinja2Templates = request.app.state.templates
+    return templates
+
+
+ServicesDep = Annotated[Services, Depends(get_services)]
+ManagerDep = Annotated[LiveManager, Depends(get_manager)]
+SettingsDep = Annotated[Settings, Depends(get_settings)]
+StoreDep = Annotated[Store, Depends(get_store)]
+BrokerDep = Annotated[Broker, Depends(get_broker)]
+TemplatesDep = Annotated[Jinja2Templates, Depends(get_templates)]

@@ -1,0 +1,100 @@
+"""Errors as JSON ``{"detail": ...}`` with the right status, and the request body size limit."""
+
+from __future__ import annotations
+
+import json
+from typing import Any
+
+from fastapi import FastAPI, Request
+from fastapi.responses import JSONResponse
+from starlette.types import ASGIApp, Message, Receive, Scope, Send
+
+from app.live.errors import Conflict, InvalidRequest
+from app.store import InvalidSpec, SessionNotFound, StoreError
+
+
+def _json(status: int, detail: Any) -> JSONResponse:
+    return JSONResponse({"detail": detail}, status_code=status)
+
+
+def install_error_handlers(app: FastAPI) -> None:
+    """Map the live and storage errors to 404, 409 and 422."""
+
+    async def not_found(_request: Request, exc: Exception) -> JSONResponse:
+        return _json(404, str(exc))
+
+    async def conflict(_request: Request, exc: Exception) -> JSONResponse:
+        return _json(409, str(exc))
+
+    async def invalid(_request: Request, exc: Exception) -> JSONResponse:
+        return _json(422, str(exc))
+
+    app.add_exception_handler(SessionNotFound, not_found)
+    app.add_exception_handler(Conflict, conflict)
+    app.add_exception_handler(InvalidRequest, invalid)
+    app.add_exception_handler(InvalidSpec, invalid)
+    # Any other storage error a user can act on (e.g. ending twice a different way) is a conflict.
+    app.add_exception_handler(StoreError, conflict)
+
+
+class _TooLarge(Exception):
+    pass
+
+
+class BodySizeLimit:
+    """Refuse a request body larger than ``max_bytes`` with 413, before anything reads it."""
+
+    def __init__(self, app: ASGIApp, max_bytes: int) -> None:
+        self.app = app
+        self.max_bytes = max_bytes
+
+    async def __call__(self, scope: Scope, receive: Receive, send: Send) -> None:
+        if scope["type"] != "http":
+            await self.app(scope, receive, send)
+            return
+        for name, value in scope.get("headers", ()):
+            if name == b"content-length":
+                try:
+                    declared = int(value)
+                except ValueError:
+                    declared = 0
+                if declared > self.max_bytes:
+                    await self._refuse(send)
+                    return
+        received = 0
+        started = False
+
+        async def limited_receive() -> Message:
+            nonlocal received
+            message = await receive()
+            if message["type"] == "http.request":
+                received += len(message.get("body", b""))
+                if received > self.max_bytes:
+                    raise _TooLarge
+            return message
+
+        async def tracking_send(message: Message) -> None:
+            nonlocal started
+            if message["type"] == "http.response.start":
+                started = True
+            await send(message)
+
+        try:
+            await self.app(scope, limited_receive, tracking_send)
+        except _TooLarge:
+            if not started:
+                await self._refuse(send)
+
+    async def _refuse(self, send: Send) -> None:
+        body = json.dumps({"detail": f"request body too large: at most {self.max_bytes} bytes"}).encode()
+        await send(
+            {
+                "type": "http.response.start",
+                "status": 413,
+                "headers": [
+                    (b"content-type", b"application/json"),
+                    (b"content-length", str(len(body)).encode()),
+                ],
+            }
+        )
+        await send({"type": "http.response.body", "body": body})

@@ -1,0 +1,77 @@
+"""Server-sent events: a snapshot first on every connection, then the session's events.
+
+The snapshot makes a reload or a dropped connection harmless: it carries the pending proposal with
+its absolute deadline, the state and the recent history, and the events that follow are only
+those committed after it (each event has a per-session ``seq``; older ones are skipped).
+"""
+
+from __future__ import annotations
+
+from collections.abc import AsyncIterator
+from typing import Annotated, Any
+
+from fastapi import APIRouter, Depends
+from fastapi.concurrency import run_in_threadpool
+from fastapi.sse import EventSourceResponse, ServerSentEvent
+
+from app.live.broker import CLOSED, Event
+from app.live.manager import LiveManager
+from app.store import SessionInfo
+from app.web.deps import BrokerDep, ManagerDep
+from app.web.schemas import proposal_out, session_out, snapshot_out, step_out
+
+#: How long a browser waits before it reconnects (ms).
+RETRY_MS = 1000
+
+
+async def existing_session(session_id: str, manager: ManagerDep) -> SessionInfo:
+    """The session, or 404 before the stream starts."""
+    return await run_in_threadpool(manager.get, session_id)
+
+
+def encode(event: Event) -> ServerSentEvent:
+    """One live event as SSE (JSON data, the kind as the event name, ``seq`` as the id)."""
+    data: Any
+    if event.kind == "step":
+        step, info = event.data
+        data = {"seq": event.seq, "step": step_out(step), "session": session_out(info)}
+    elif event.kind == "proposal":
+        data = {"seq": event.seq, "proposal": proposal_out(event.data)}
+    else:
+        data = {"seq": event.seq, "session": session_out(event.data)}
+    return ServerSentEvent(event=event.kind, data=data, id=str(event.seq))
+
+
+async def stream(manager: LiveManager, broker: Any, session_id: str) -> AsyncIterator[ServerSentEvent]:
+    """Snapshot, then every later event, until the client goes or the server stops."""
+    sub = broker.subscribe(session_id)  # before the snapshot, so that nothing falls in between
+    try:
+        snap = await run_in_threadpool(manager.snapshot, session_id)
+        yield ServerSentEvent(event="snapshot", data=snapshot_out(snap), id=str(snap.seq), retry=RETRY_MS)
+        while True:
+            event = await sub.get()
+            if event is CLOSED:
+                return
+            if event.seq <= snap.seq:
+                continue
+            yield encode(event)
+    finally:
+        sub.close()
+
+
+def router() -> APIRouter:
+    """The event stream route."""
+    r = APIRouter(tags=["events"])
+
+    @r.get("/api/sessions/{session_id}/events", response_class=EventSourceResponse)
+    async def events(
+        session_id: str,
+        _session: Annotated[SessionInfo, Depends(existing_session)],
+        manager: ManagerDep,
+        broker: BrokerDep,
+    ) -> AsyncIterator[ServerSentEvent]:
+        """``text/event-stream``: ``snapshot`` first, then ``step``, ``proposal`` and ``status``."""
+        async for event in stream(manager, broker, session_id):
+            yield event
+
+    return r
