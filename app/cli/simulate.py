@@ -44,23 +44,101 @@ def simulate(
     ] = True,
     out: Annotated[Path, typer.Option("--out", "-o", help="Output folder.")] = Path("results"),
     jobs: Annotated[int | None, typer.Option(help="Worker processes (default: one per core).")] = None,
+    db: Annotated[
+        str | None,
+        typer.Option(
+            help="Also store every run as an ended session in this database URL (e.g. sqlite:///data/sparc.db)."
+        ),
+    ] = None,
+    pretrained: Annotated[
+        Path | None, typer.Option(help="Start every learner from a model saved by `sparc retrain`.")
+    ] = None,
     quiet: Annotated[bool, typer.Option("--quiet", "-q", help="No progress bar.")] = False,
 ) -> None:
     """Run the paper's experiment and write results.csv, figure5.png, figure4.png and summary.md."""
     from app.experiment import build_specs, parse_profile
+    from app.store import StoreError
 
+    state = None
+    if pretrained is not None:
+        from app.store import load_model
+
+        try:
+            name, _config, state, _meta = load_model(pretrained)
+        except StoreError as exc:
+            raise fail(str(exc)) from None
+        if name != learner:
+            raise fail(f"the model {str(pretrained)!r} is a {name!r} learner; pass --learner {name}")
     try:
         profiles = [parse_profile(p) for p in (profile or DEFAULT_PROFILES)]
-        specs = build_specs(profiles, learner, seeds, steps, condition, baseline=baseline)  # type: ignore[arg-type]
+        specs = build_specs(
+            profiles,
+            learner,
+            seeds,
+            steps,
+            condition,  # type: ignore[arg-type]
+            baseline=baseline,
+            learner_state=state,
+        )
     except ValueError as exc:
         raise fail(str(exc)) from None
     if jobs is not None and jobs <= 0:
         raise fail(f"jobs must be positive, got {jobs}")
     folder = _writable_folder(out)
-    _run_and_report(specs, folder, jobs=jobs, quiet=quiet)
+    store = _open_store(db) if db is not None else None
+    try:
+        _run_and_report(
+            specs,
+            folder,
+            jobs=jobs,
+            quiet=quiet,
+            store=store,
+            pretrained=str(pretrained) if pretrained else None,
+        )
+    except StoreError as exc:
+        raise fail(str(exc)) from None
+    finally:
+        if store is not None:
+            store.db.dispose()
 
 
-def _run_and_report(specs, folder: Path, *, jobs: int | None, quiet: bool) -> None:
+def _open_store(url: str):
+    from app.store import Store, StoreError, open_database
+
+    try:
+        database = open_database(url)
+        database.upgrade()
+    except StoreError as exc:
+        raise fail(str(exc)) from None
+    return Store(database)
+
+
+def _persist(store, result, pretrained: str | None) -> None:
+    """One run as an ended session: the same settings and seed rebuild it exactly."""
+    from app.store import SessionSpec
+
+    s = result.spec
+    named = s.profile.name in ("high", "asymmetric", "low")
+    spec = SessionSpec(
+        name=f"simulate {s.label} seed {s.seed}",
+        profile=s.profile.name if named else "custom",
+        motivation_threshold=s.profile.motivation_threshold,
+        engagement_threshold=s.profile.engagement_threshold,
+        learner=s.learner,
+        seed=s.seed,
+        countdown_s=None,
+        condition=s.condition,
+        supervisor_kind="script",
+        pretrained=pretrained if s.learner_state is not None else None,
+    )
+    info = store.create_session(spec)
+    store.append_steps(info.id, result.records)
+    store.set_status(info.id, "ended")
+
+
+def _run_and_report(
+    specs, folder: Path, *, jobs: int | None, quiet: bool, store=None, pretrained=None
+) -> None:
     import pyarrow as pa
     import pyarrow.csv as pacsv
     from rich.console import Console
@@ -82,7 +160,13 @@ def _run_and_report(specs, folder: Path, *, jobs: int | None, quiet: bool) -> No
         transient=False,
     ) as progress:
         task = progress.add_task("runs", total=len(specs))
-        results = run_many(specs, jobs=jobs, on_result=lambda _r: progress.advance(task))
+
+        def on_result(result) -> None:
+            if store is not None:
+                _persist(store, result, pretrained)
+            progress.advance(task)
+
+        results = run_many(specs, jobs=jobs, on_result=on_result)
     elapsed = time.perf_counter() - started
 
     csv_path = folder / "results.csv"
@@ -100,6 +184,8 @@ def _run_and_report(specs, folder: Path, *, jobs: int | None, quiet: bool) -> No
         f"({total_steps / max(elapsed, 1e-9):,.0f} steps/s)"
     )
     typer.echo(f"wrote {csv_path}, {fig5}, {fig4}, {folder / 'summary.md'}")
+    if store is not None:
+        typer.echo(f"stored {len(results)} sessions in {store.db}")
 
 
 def summary_markdown(rows) -> str:

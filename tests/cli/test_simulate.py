@@ -7,6 +7,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from app.cli import main
@@ -114,3 +115,97 @@ def test_console_script_prints_no_traceback(tmp_path: Path):
     assert proc.returncode == 2
     assert "Traceback" not in proc.stderr
     assert proc.stderr.strip() == "error: unknown learner 'nope': expected one of sparc, paper, random"
+
+
+def test_simulate_stores_each_run_as_a_session_that_replays(tmp_path: Path):
+    from app.store import Store, open_database, resume_interaction
+
+    url = f"sqlite:///{tmp_path / 'runs.db'}"
+    args = [
+        "simulate",
+        "-p",
+        "asymmetric",
+        "-p",
+        "0.7,0.5",
+        "--learner",
+        "paper",
+        "--seeds",
+        "2",
+        "--steps",
+        "25",
+    ]
+    assert main([*args, "--out", str(tmp_path / "o"), "-q", "--jobs", "1", "--db", url]) == 0
+    db = open_database(url)
+    try:
+        store = Store(db)
+        sessions = store.list_sessions()
+        assert len(sessions) == 2 * 2 + 2  # two profiles and the baseline, two seeds each
+        assert {s.status for s in sessions} == {"ended"}
+        assert {s.step_count for s in sessions} == {25}
+        custom = [s for s in sessions if s.spec.profile == "custom"]
+        assert {(s.spec.motivation_threshold, s.spec.engagement_threshold) for s in custom} == {(0.7, 0.5)}
+        # The stored settings and seed rebuild each run exactly: replaying its log never diverges.
+        for s in sessions:
+            assert resume_interaction(store, s.id).step_index == 25
+    finally:
+        db.dispose()
+
+
+def test_simulate_starts_from_a_pretrained_model(tmp_path: Path, capsys):
+    from app.learner import make_learner
+    from app.store import save_model
+    from app.supervisor import ScriptedSupervisor
+
+    learner = make_learner("paper", seed=0)
+    rule = ScriptedSupervisor(0.9, 0.9)
+    grid = np.random.default_rng(0).random((3000, 3)).astype(np.float32)
+    for obs in grid:
+        learner.learn(obs, rule.policy(obs))
+    model = save_model(learner, tmp_path / "model.pt")
+
+    def interventions(extra):
+        out = tmp_path / ("p" if extra else "s")
+        args = [
+            "simulate",
+            "-p",
+            "low",
+            "--learner",
+            "paper",
+            "--seeds",
+            "3",
+            "--steps",
+            "60",
+            "--no-baseline",
+        ]
+        assert main([*args, *extra, "--out", str(out), "-q", "--jobs", "1"]) == 0
+        with (out / "results.csv").open() as f:
+            return sum(r["intervened"] == "true" for r in csv.DictReader(f))
+
+    assert interventions(["--pretrained", str(model)]) < interventions([])
+    capsys.readouterr()
+    assert main(["simulate", "--learner", "random", "--pretrained", str(model), "--out", str(tmp_path)]) == 2
+    assert "is a 'paper' learner; pass --learner paper" in capsys.readouterr().err
+    assert main(["simulate", "--pretrained", str(tmp_path / "missing.pt"), "--out", str(tmp_path)]) == 2
+    assert "cannot read the model" in capsys.readouterr().err
+
+
+def test_simulate_refuses_a_file_that_is_not_a_database(tmp_path: Path, capsys):
+    bogus = tmp_path / "notes.db"
+    bogus.write_text("these are my notes, not a database\n" * 100)
+    rc = main(
+        [
+            "simulate",
+            "--steps",
+            "5",
+            "--seeds",
+            "1",
+            "--db",
+            f"sqlite:///{bogus}",
+            "--out",
+            str(tmp_path),
+            "-q",
+        ]
+    )
+    err = capsys.readouterr().err
+    assert rc == 2 and err.startswith("error: ") and err.count("\n") == 1
+    assert bogus.read_text().startswith("these are my notes")
