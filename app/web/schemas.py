@@ -154,6 +154,10 @@ class DecisionOut(BaseModel):
     confidence: float
     response_time_ms: float | None
     decided_at: datetime | None
+    interventions: int
+    """Cumulative interventions of the session after this step."""
+    proposed_counts: dict[str, int]
+    """Cumulative proposals per action after this step."""
     next_proposal: ProposalOut | None
 
 
@@ -252,6 +256,8 @@ def decision_out(d: DecisionView) -> DecisionOut:
         confidence=s.confidence,
         response_time_ms=s.response_time_ms,
         decided_at=iso(s.decided_at),
+        interventions=s.interventions,
+        proposed_counts=s.proposed_counts,
         next_proposal=proposal_out(d.next_proposal) if d.next_proposal else None,
     )
 

@@ -1,0 +1,48 @@
+"""``sparc serve``: apply the migrations, then serve the web app with uvicorn."""
+
+from __future__ import annotations
+
+from typing import Annotated
+
+import typer
+from pydantic import ValidationError
+
+from app.cli import fail
+
+
+def register(cli: typer.Typer) -> None:
+    """Add the ``serve`` command."""
+
+    @cli.command()
+    def serve(
+        host: Annotated[str | None, typer.Option(help="interface (default: SPARC_HOST or 127.0.0.1)")] = None,
+        port: Annotated[int | None, typer.Option(help="port (default: SPARC_PORT or 8000)")] = None,
+        database_url: Annotated[
+            str | None,
+            typer.Option("--database-url", help="default: SPARC_DATABASE_URL or sqlite:///./data/sparc.db"),
+        ] = None,
+    ) -> None:
+        """Serve SPARC Studio (the live supervision pages and the JSON API) until Ctrl+C."""
+        import uvicorn
+
+        from app.config import Settings
+        from app.store import StoreError, open_database
+        from app.web.server import uvicorn_config
+
+        overrides = {
+            k: v for k, v in (("host", host), ("port", port), ("database_url", database_url)) if v is not None
+        }
+        try:
+            settings = Settings(**overrides)  # type: ignore[arg-type]
+        except ValidationError as exc:
+            first = exc.errors()[0]
+            raise fail(f"bad setting {'.'.join(str(x) for x in first['loc'])}: {first['msg']}") from None
+        try:
+            db = open_database(settings.database_url)
+            db.check_compatible()
+            db.upgrade()
+            db.dispose()
+        except StoreError as exc:
+            raise fail(str(exc)) from None
+        print(f"SPARC Studio on http://{settings.host}:{settings.port}  (database {settings.database_url})")
+        uvicorn.Server(uvicorn_config(settings, log_level="info")).run()

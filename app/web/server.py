@@ -1,0 +1,74 @@
+"""Running the app under uvicorn: in the foreground (``sparc serve``) or in a thread (tests, benchmarks)."""
+
+from __future__ import annotations
+
+import socket
+import threading
+import time
+from typing import Any
+
+import uvicorn
+
+from app.config import Settings
+
+
+def uvicorn_config(
+    settings: Settings,
+    *,
+    host: str | None = None,
+    port: int | None = None,
+    log_level: str = "warning",
+    **app_kwargs: Any,
+) -> uvicorn.Config:
+    """The server's config: shutdown waits at most ``graceful_shutdown_s`` for open event streams."""
+    from app.main import create_app
+
+    return uvicorn.Config(
+        create_app(settings, **app_kwargs),
+        host=host or settings.host,
+        port=settings.port if port is None else port,
+        log_level=log_level,
+        lifespan="on",
+        # Event streams never end by themselves: without a bound, shutdown would wait forever.
+        timeout_graceful_shutdown=max(1, round(settings.graceful_shutdown_s)),
+    )
+
+
+def free_port(host: str = "127.0.0.1") -> int:
+    """A TCP port nobody listens on right now."""
+    with socket.socket() as s:
+        s.bind((host, 0))
+        return int(s.getsockname()[1])
+
+
+class ServerThread:
+    """The app under a real uvicorn server in a background thread, on a free port."""
+
+    def __init__(self, settings: Settings, *, port: int | None = None, **app_kwargs: Any) -> None:
+        self.port = port or free_port()
+        self.url = f"http://127.0.0.1:{self.port}"
+        self.server = uvicorn.Server(uvicorn_config(settings, host="127.0.0.1", port=self.port, **app_kwargs))
+        self.thread = threading.Thread(target=self.server.run, name="uvicorn", daemon=True)
+
+    def start(self, timeout: float = 30.0) -> ServerThread:
+        """Start and wait until the server accepts connections."""
+        self.thread.start()
+        deadline = time.monotonic() + timeout
+        while not self.server.started:
+            if not self.thread.is_alive() or time.monotonic() > deadline:
+                raise RuntimeError("the server did not start")
+            time.sleep(0.02)
+        return self
+
+    def stop(self, timeout: float = 30.0) -> float:
+        """Ask the server to stop; returns how long shutdown took (seconds)."""
+        t0 = time.monotonic()
+        self.server.should_exit = True
+        self.thread.join(timeout=timeout)
+        return time.monotonic() - t0
+
+    def __enter__(self) -> ServerThread:
+        return self.start()
+
+    def __exit__(self, *_exc: object) -> None:
+        self.stop()
