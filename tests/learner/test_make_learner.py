@@ -4,14 +4,19 @@ from __future__ import annotations
 
 import pytest
 
-from app.learner import Learner, make_learner
+from app.learner import DEFAULT_LEARNER, LEARNERS, Learner, make_learner
 
 
-@pytest.mark.parametrize("name", ["paper", "random"])
+@pytest.mark.parametrize("name", LEARNERS)
 def test_every_learner_follows_the_protocol(name: str) -> None:
     learner = make_learner(name, seed=0)
     assert isinstance(learner, Learner)
     assert learner.name == name
+
+
+def test_the_default_is_sparc() -> None:
+    assert DEFAULT_LEARNER == "sparc"
+    assert make_learner().name == "sparc"
 
 
 def test_config_overrides_reach_the_dataclass() -> None:
@@ -24,7 +29,7 @@ def test_an_unknown_learner_names_the_known_ones() -> None:
         make_learner("nope")
 
 
-@pytest.mark.parametrize("name", ["paper"])
+@pytest.mark.parametrize("name", ["paper", "sparc"])
 def test_an_unknown_config_key_names_the_known_ones(name: str) -> None:
     with pytest.raises(ValueError, match=rf"unknown config for the {name} learner: colour; expected some of"):
         make_learner(name, colour="blue")

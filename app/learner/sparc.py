@@ -1,0 +1,370 @@
+"""The sparc learner: a small ensemble of MLPs retrained on every past decision.
+
+What it keeps from the paper: three inputs, one output per action, the executed action as the
+label of each decision (+1 for it, -1 for the others: here the class of a softmax), and
+winner-takes-all. What it adds, each to cut the supervisor's interventions (``docs/learners.md``
+has the measurements):
+
+1. **Replay of all past decisions**, as in the method's later work: every decision is kept, and
+   every update trains on a minibatch drawn from all of them plus the newest one, so an early
+   correction is never forgotten and the last label does not drown the others.
+2. **Adam** on cross-entropy: fast on the sharp boundaries a supervisor's rule draws, and
+   cross-entropy keeps pushing the boundary to the middle between the classes (a margin).
+3. **More updates after a surprise**: when the supervisor ran an action the learner would not
+   have proposed, it takes extra steps at once, so the same mistake is not made next step.
+4. **An ensemble** of ``members`` networks, batched with ``torch.baddbmm`` so it costs about one;
+   each member draws its own minibatches. The proposal is the winner of the members' mean
+   probabilities; the confidence is the margin between the two best, so it falls both when the
+   members disagree and when they are each unsure.
+
+It knows nothing of the supervisor's rule or of the child: only that observations are three
+values in [0, 1]. The forward and backward passes are written out with torch tensor ops under
+``torch.no_grad()`` (autograd costs more than the arithmetic at this size); the test checks them
+against autograd.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass
+from typing import Any
+
+import numpy as np
+import torch
+
+from app.domain import N_ACTIONS, Proposal
+from app.learner.base import seeded_generator
+
+torch.set_num_threads(1)
+
+N_INPUTS = 3
+
+
+# ---------------------------------------------------------------------------------------------
+# Configuration
+# ---------------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True, slots=True)
+class SparcConfig:
+    """The sparc learner's knobs; the defaults are the ones measured in ``docs/learners.md``."""
+
+    hidden: int = 32
+    """Hidden nodes of each member (the paper's nine are too few for sharp boundaries)."""
+    members: int = 5
+    """Networks in the ensemble; their disagreement lowers the confidence."""
+    learning_rate: float = 0.01
+    """Adam's step size."""
+    batch_size: int = 64
+    """Samples per member per update: the newest decision plus draws from all past ones
+    (all of them while there are fewer)."""
+    updates_per_step: int = 1
+    """Adam updates after every decision."""
+    surprise_updates: int = 8
+    """Extra updates when the executed action is not the one the learner would have proposed."""
+    normalise: bool = True
+    """Standardise each input by the mean and standard deviation of all past decisions' inputs
+    (running, Welford), so that the boundaries the supervisor draws, wherever the child's
+    states gather, span the inputs' whole range."""
+    std_floor: float = 0.02
+    """Smallest standard deviation used to standardise (an input that barely moves is not blown up)."""
+    init_scale: float = 1.0
+    """Weights start uniform in ``±init_scale / sqrt(fan_in)`` (PyTorch's default when 1.0)."""
+    beta1: float = 0.9
+    """Adam's first-moment decay."""
+    beta2: float = 0.999
+    """Adam's second-moment decay."""
+    eps: float = 1e-8
+    """Adam's denominator floor."""
+
+    def __post_init__(self) -> None:
+        for name in ("hidden", "members", "batch_size", "updates_per_step"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, int) or value <= 0:
+                raise ValueError(f"{name} must be a positive integer, got {value!r}")
+        if (
+            isinstance(self.surprise_updates, bool)
+            or not isinstance(self.surprise_updates, int)
+            or self.surprise_updates < 0
+        ):
+            raise ValueError(
+                f"surprise_updates must be a non-negative integer, got {self.surprise_updates!r}"
+            )
+        for name in ("learning_rate", "init_scale", "eps", "std_floor"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, int | float) or not value > 0:
+                raise ValueError(f"{name} must be a positive number, got {value!r}")
+        for name in ("beta1", "beta2"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, int | float) or not 0.0 <= value < 1.0:
+                raise ValueError(f"{name} must be a number in [0, 1), got {value!r}")
+
+
+# ---------------------------------------------------------------------------------------------
+# The ensemble: every member's parameters live in one flat tensor (one Adam update for all)
+# ---------------------------------------------------------------------------------------------
+
+
+class Ensemble:
+    """``members`` ReLU MLPs 3-``hidden``-3, stored as batched views of one flat tensor.
+
+    The layouts are the ones ``torch.baddbmm`` wants, so no pass needs a transpose of the
+    weights: ``w1 (K, 3, H)``, ``b1 (K, 1, H)``, ``w2 (K, H, 3)``, ``b2 (K, 1, 3)``.
+    """
+
+    def __init__(self, members: int, hidden: int) -> None:
+        self.members, self.hidden = members, hidden
+        k, h = members, hidden
+        self.shapes = {
+            "w1": (k, N_INPUTS, h),
+            "b1": (k, 1, h),
+            "w2": (k, h, N_ACTIONS),
+            "b2": (k, 1, N_ACTIONS),
+        }
+        self.flat = torch.zeros(sum(math.prod(s) for s in self.shapes.values()))
+        self.grad = torch.zeros_like(self.flat)
+        self.params = self._views(self.flat)
+        self.grads = self._views(self.grad)
+        self.w2t = self.params["w2"].transpose(1, 2)  # a view: it follows the in-place updates
+
+    def _views(self, flat: torch.Tensor) -> dict[str, torch.Tensor]:
+        views, start = {}, 0
+        for name, shape in self.shapes.items():
+            size = math.prod(shape)
+            views[name] = flat[start : start + size].view(shape)
+            start += size
+        return views
+
+    def initialise(self, scale: float, generator: torch.Generator) -> None:
+        """Uniform in ``±scale / sqrt(fan_in)``, weights and biases, from ``generator``."""
+        fan_in = {"w1": N_INPUTS, "b1": N_INPUTS, "w2": self.hidden, "b2": self.hidden}
+        for name, view in self.params.items():
+            bound = scale / math.sqrt(fan_in[name])
+            view.uniform_(-bound, bound, generator=generator)
+
+    def logits(self, x: torch.Tensor) -> torch.Tensor:
+        """Every member's logits: ``x (K, B, 3)`` (or ``(1, B, 3)``, shared) to ``(K, B, 3)``."""
+        p = self.params
+        h = torch.relu(torch.baddbmm(p["b1"], x.expand(self.members, -1, -1), p["w1"]))
+        return torch.baddbmm(p["b2"], h, p["w2"])
+
+    def backward(self, x: torch.Tensor, onehot: torch.Tensor) -> None:
+        """Gradients of the cross-entropy summed over members and minibatch, into ``self.grad``.
+
+        ``x (K, B, 3)`` and ``onehot (K, B, 3)`` are each member's minibatch. (A sum, not a
+        mean: Adam's steps do not depend on the gradients' scale, and it saves an operation.)
+        """
+        p, g = self.params, self.grads
+        z1 = torch.baddbmm(p["b1"], x, p["w1"])  # (K, B, H)
+        h = torch.relu(z1)
+        logits = torch.baddbmm(p["b2"], h, p["w2"])  # (K, B, 3)
+        dlogits = torch.softmax(logits, dim=2).sub_(onehot)
+        torch.bmm(h.transpose(1, 2), dlogits, out=g["w2"])
+        torch.sum(dlogits, dim=1, keepdim=True, out=g["b2"])
+        dz1 = torch.bmm(dlogits, self.w2t).mul_(z1 > 0)
+        torch.bmm(x.transpose(1, 2), dz1, out=g["w1"])
+        torch.sum(dz1, dim=1, keepdim=True, out=g["b1"])
+
+
+# ---------------------------------------------------------------------------------------------
+# The learner
+# ---------------------------------------------------------------------------------------------
+
+
+class SparcLearner:
+    """Propose from the ensemble's mean probabilities; learn with Adam on replayed decisions."""
+
+    name = "sparc"
+
+    def __init__(self, config: SparcConfig | None = None, *, seed: int | None = None) -> None:
+        self.config = config or SparcConfig()
+        self.seed = seed
+        self._generator = seeded_generator(seed)
+        self._build()
+        self.net.initialise(self.config.init_scale, self._generator)
+
+    def _build(self) -> None:
+        c = self.config
+        self.net = Ensemble(c.members, c.hidden)
+        self._m = torch.zeros_like(self.net.flat)
+        self._v = torch.zeros_like(self.net.flat)
+        self.updates = 0
+        self.decisions = 0
+        self.surprises = 0
+        # Every past decision, one row each: the raw input, then the one-hot executed action.
+        self._replay = torch.zeros((256, N_INPUTS + N_ACTIONS))
+        self._eye = torch.eye(N_ACTIONS)
+        # Running input statistics (Welford), as python floats: three values are cheaper there.
+        self._mean = [0.0] * N_INPUTS
+        self._m2 = [0.0] * N_INPUTS
+        # x -> (x - mean) / std as one addcmul over a replay row: offset + row * scale (the
+        # one-hot part passes through with offset 0 and scale 1).
+        self._offset = torch.zeros(N_INPUTS + N_ACTIONS)
+        self._scale = torch.ones(N_INPUTS + N_ACTIONS)
+        self._step = torch.zeros(())
+        self._cache: tuple[torch.Tensor, int] | None = None
+
+    # -- propose ----------------------------------------------------------------------------
+
+    def probabilities(self, obs: np.ndarray) -> torch.Tensor:
+        """Each member's action probabilities for one observation: shape ``(members, 3)``."""
+        x = _as_input(obs)
+        with torch.no_grad():
+            return torch.softmax(self.net.logits(self._normalised(x).view(1, 1, N_INPUTS)), dim=2)[:, 0]
+
+    def propose(self, obs: np.ndarray) -> Proposal:
+        """The winner of the members' mean probabilities; scores are ``2p - 1``, in [-1, 1].
+
+        The confidence is the margin between the two best mean probabilities: it is low when
+        the members disagree as well as when each of them is unsure.
+        """
+        x = _as_input(obs)
+        probs = self.probabilities(x.numpy()).mean(dim=0).tolist()
+        action = max(range(N_ACTIONS), key=probs.__getitem__)
+        ranked = sorted(probs, reverse=True)
+        confidence = min(1.0, max(0.0, ranked[0] - ranked[1]))
+        # learn() on the same observation then knows at once whether it is surprised.
+        self._cache = (x.clone(), action)
+        return Proposal(action, tuple(2.0 * q - 1.0 for q in probs), confidence)
+
+    # -- learn -------------------------------------------------------------------------------
+
+    def learn(self, obs: np.ndarray, executed_action: int) -> None:
+        """Keep the decision, then a few Adam updates on replayed ones (more after a surprise)."""
+        action = int(executed_action)
+        if not 0 <= action < N_ACTIONS:
+            raise ValueError(f"executed_action must be 0..{N_ACTIONS - 1}, got {executed_action!r}")
+        x = _as_input(obs)
+        cached = self._cache
+        if cached is not None and torch.equal(cached[0], x):
+            predicted = cached[1]
+        else:
+            predicted = int(self.probabilities(x.numpy()).mean(dim=0).argmax())
+        self._cache = None
+        self._store(x, action)
+        updates = self.config.updates_per_step
+        if predicted != action:
+            self.surprises += 1
+            updates += self.config.surprise_updates
+        with torch.no_grad():
+            for _ in range(updates):
+                self._update()
+
+    def _store(self, x: torch.Tensor, action: int) -> None:
+        n = self.decisions
+        if n == len(self._replay):  # grow by doubling: every past decision is kept
+            self._replay = torch.cat([self._replay, torch.zeros_like(self._replay)])
+        row = self._replay[n]
+        row[:N_INPUTS] = x
+        row[N_INPUTS + action] = 1.0
+        self.decisions = n + 1
+        if self.config.normalise:
+            for i, value in enumerate(x.tolist()):
+                delta = value - self._mean[i]
+                self._mean[i] += delta / self.decisions
+                self._m2[i] += delta * (value - self._mean[i])
+            self._refresh_inputs()
+
+    def _refresh_inputs(self) -> None:
+        floor, n = self.config.std_floor, self.decisions
+        scale = [1.0 / max(floor, math.sqrt(m2 / n)) for m2 in self._m2]
+        offset = [-mean * k for mean, k in zip(self._mean, scale, strict=True)]
+        self._scale = torch.tensor(scale + [1.0] * N_ACTIONS)
+        self._offset = torch.tensor(offset + [0.0] * N_ACTIONS)
+
+    def _normalised(self, x: torch.Tensor) -> torch.Tensor:
+        """Standardised inputs: ``x`` is ``(..., 3)`` or replay rows ``(..., 6)``."""
+        if not self.config.normalise:
+            return x
+        width = x.shape[-1]
+        return torch.addcmul(self._offset[:width], x, self._scale[:width])
+
+    def _minibatch(self) -> tuple[torch.Tensor, torch.Tensor]:
+        """Per member: the newest decision plus ``batch_size - 1`` uniform draws (all, while few)."""
+        n, k, b = self.decisions, self.config.members, self.config.batch_size
+        if n <= b:
+            rows = self._replay[:n].expand(k, n, -1)
+        else:
+            index = torch.randint(0, n - 1, (k, b), generator=self._generator)
+            index[:, 0] = n - 1
+            rows = self._replay[index]
+        rows = self._normalised(rows)
+        return rows[..., :N_INPUTS], rows[..., N_INPUTS:]
+
+    def _update(self) -> None:
+        """One Adam step (PyTorch's formulation, no weight decay) on every member at once."""
+        c = self.config
+        x, onehot = self._minibatch()
+        self.net.backward(x, onehot)
+        self.updates += 1
+        self._step.fill_(self.updates)
+        # torch.optim.Adam(fused=True)'s kernel, called directly: one call instead of the
+        # optimiser's bookkeeping, the same arithmetic (tests/learner/test_sparc.py checks it).
+        torch._fused_adam_(
+            [self.net.flat],
+            [self.net.grad],
+            [self._m],
+            [self._v],
+            [],
+            [self._step],
+            lr=c.learning_rate,
+            beta1=c.beta1,
+            beta2=c.beta2,
+            weight_decay=0.0,
+            eps=c.eps,
+            amsgrad=False,
+            maximize=False,
+        )
+
+    # -- save and restore --------------------------------------------------------------------
+
+    def state_dict(self) -> dict[str, Any]:
+        """Weights, Adam's moments and step count, every past decision, input statistics, RNG."""
+        n = self.decisions
+        return {
+            "name": self.name,
+            "config": asdict(self.config),
+            "seed": self.seed,
+            "params": self.net.flat.clone(),
+            "adam": {"m": self._m.clone(), "v": self._v.clone(), "step": self.updates},
+            "replay": {
+                "obs": self._replay[:n, :N_INPUTS].clone(),
+                "actions": self._replay[:n, N_INPUTS:].argmax(dim=1),
+            },
+            "inputs": {"mean": list(self._mean), "m2": list(self._m2)},
+            "surprises": self.surprises,
+            "generator": self._generator.get_state(),
+        }
+
+    def load_state_dict(self, state: dict[str, Any]) -> None:
+        """Restore what :meth:`state_dict` returned; later proposals and updates are bit-identical."""
+        if state.get("name") != self.name:
+            raise ValueError(f"not a {self.name} learner's state: {state.get('name')!r}")
+        self.config = SparcConfig(**state["config"])
+        self.seed = state["seed"]
+        self._build()
+        self.net.flat.copy_(state["params"])
+        self._m.copy_(state["adam"]["m"])
+        self._v.copy_(state["adam"]["v"])
+        self.updates = int(state["adam"]["step"])
+        obs, actions = state["replay"]["obs"], state["replay"]["actions"]
+        n = len(actions)
+        self._replay = torch.zeros((max(256, 1 << max(0, n - 1).bit_length()), N_INPUTS + N_ACTIONS))
+        self._replay[:n, :N_INPUTS] = obs
+        self._replay[:n, N_INPUTS:] = self._eye[actions.long()]
+        self.decisions = n
+        self._mean = [float(v) for v in state["inputs"]["mean"]]
+        self._m2 = [float(v) for v in state["inputs"]["m2"]]
+        if self.config.normalise and n:
+            self._refresh_inputs()
+        self.surprises = int(state["surprises"])
+        self._generator.set_state(state["generator"])
+
+
+def _as_input(obs: np.ndarray) -> torch.Tensor:
+    arr = np.asarray(obs, dtype=np.float32).reshape(-1)
+    if not arr.flags.writeable:  # torch.from_numpy warns on read-only arrays
+        arr = arr.copy()
+    if arr.shape != (N_INPUTS,):
+        raise ValueError(f"expected an observation of 3 values, got shape {np.shape(obs)}")
+    return torch.from_numpy(arr)
