@@ -1,0 +1,163 @@
+"""``python -m bench`` (``make bench``): every benchmark, written to ``docs/benchmarks.md``.
+
+Options (``make bench BENCH_ARGS="..."``):
+
+- ``--quick``: tiny sizes, a smoke run; it writes to a temporary folder unless ``--out`` is given,
+  so it never replaces the measured figures.
+- ``--only workload|headless|live`` (repeatable): run only those sections; the others already in
+  the file are kept as they are.
+- ``--out FILE``: where the report goes (figures beside it, in ``img/``).
+- ``--jobs N``: worker processes for the independent runs; ``--no-profile``: skip pyinstrument.
+
+The generated parts of the report sit between ``<!-- bench:NAME -->`` markers; what is outside
+them (the notes on what the numbers mean) is kept when the file is written again.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import re
+import sys
+import tempfile
+import time
+from collections.abc import Callable, Sequence
+from datetime import UTC, datetime
+from pathlib import Path
+
+from bench.common import ROOT, Context, machine_info, table
+
+SECTIONS: tuple[str, ...] = ("workload", "headless", "live")
+TITLES = {
+    "workload": "1. The supervisor's workload",
+    "headless": "2. Headless speed",
+    "live": "3. Live latency under load",
+}
+DEFAULT_OUT = ROOT / "docs" / "benchmarks.md"
+
+HEADER = """# Benchmarks
+
+What the method is for (the supervisor's workload), how fast the loop runs without a server, and
+what a live server costs under load. Everything here is written by `make bench`
+(`.venv/bin/python -m bench`) in one run on the machine below; nothing is estimated. Rerun one part
+with `make bench BENCH_ARGS="--only workload"` (or `headless`, `live`); `--quick` is a smoke run at
+tiny sizes that writes elsewhere. The commands of each part are in its text.
+"""
+
+
+def _marker(name: str) -> tuple[str, str]:
+    return f"<!-- bench:{name} -->", f"<!-- /bench:{name} -->"
+
+
+def render(existing: str | None, bodies: dict[str, str]) -> str:
+    """The report with ``bodies`` put between their markers; everything else of ``existing`` kept."""
+    text = existing if existing and existing.strip() else _skeleton()
+    for name, body in bodies.items():
+        start, end = _marker(name)
+        block = f"{start}\n{body.strip()}\n{end}"
+        pattern = re.compile(re.escape(start) + r".*?" + re.escape(end), re.S)
+        if pattern.search(text):
+            text = pattern.sub(lambda _m, b=block: b, text, count=1)
+        else:
+            text = text.rstrip() + f"\n\n## {TITLES.get(name, name)}\n\n{block}\n"
+    return text
+
+
+def _skeleton() -> str:
+    parts = [HEADER, "## The machine", "", "\n".join(_marker("machine")), ""]
+    for name in SECTIONS:
+        parts += [f"## {TITLES[name]}", "", "\n".join(_marker(name)), ""]
+    return "\n".join(parts)
+
+
+def _machine_section(ran: dict[str, tuple[str, float, float]]) -> str:
+    info = machine_info()
+    rows = [(k, f"`{v}`" if k == "commit" else v) for k, v in info.items()]
+    text = table(("", ""), rows, "ll")
+    if ran:
+        text += "\n\n" + table(
+            ("part", "measured (UTC)", "load average before → after (1 min)"),
+            [(name, when, f"{a:.2f} → {b:.2f}") for name, (when, a, b) in ran.items()],
+            "lll",
+        )
+    return text
+
+
+def _runner(name: str) -> Callable[[Context], str]:
+    if name == "workload":
+        from bench import workload
+
+        return workload.run
+    if name == "headless":
+        from bench import headless
+
+        return headless.run
+    from bench import live
+
+    return live.run
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Run the chosen sections and write the report; the exit code is 0 unless a section failed."""
+    parser = argparse.ArgumentParser(
+        prog="python -m bench", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
+    parser.add_argument("--quick", action="store_true", help="tiny sizes; writes to a temporary folder")
+    parser.add_argument("--only", action="append", choices=SECTIONS, help="run only this section (repeat)")
+    parser.add_argument("--out", type=Path, help=f"report file (default {DEFAULT_OUT.relative_to(ROOT)})")
+    parser.add_argument("--jobs", type=int, help="worker processes (default: one per core)")
+    parser.add_argument("--no-profile", action="store_true", help="skip the pyinstrument profiles")
+    args = parser.parse_args(argv)
+
+    out: Path = args.out or (
+        Path(tempfile.gettempdir()) / "sparc-bench-quick" / "benchmarks.md" if args.quick else DEFAULT_OUT
+    )
+    out.parent.mkdir(parents=True, exist_ok=True)
+    ctx = Context(quick=args.quick, img_dir=out.parent / "img", jobs=args.jobs, profile=not args.no_profile)
+    chosen = [s for s in SECTIONS if not args.only or s in args.only]
+
+    bodies: dict[str, str] = {}
+    ran: dict[str, tuple[str, float, float]] = {}
+    failed = False
+    for name in chosen:
+        print(f"bench: {name} ...", file=sys.stderr, flush=True)
+        load_before = os.getloadavg()[0]
+        when = datetime.now(UTC).strftime("%Y-%m-%d %H:%M")
+        started = time.perf_counter()
+        try:
+            body = _runner(name)(ctx)
+        except Exception as exc:  # a failed section is reported in the file, the others still run
+            failed = True
+            body = f"**Not measured: this part failed** (`{type(exc).__name__}: {exc}`)."
+            import traceback
+
+            traceback.print_exc()
+        elapsed = time.perf_counter() - started
+        ran[name] = (when, load_before, os.getloadavg()[0])
+        bodies[name] = body + f"\n\n<sub>This part took {elapsed:.0f} s to measure.</sub>"
+        print(f"bench: {name} done in {elapsed:.0f} s", file=sys.stderr, flush=True)
+
+    existing = out.read_text() if out.exists() else None
+    previous = _previous_runs(existing)
+    previous.update(ran)
+    bodies["machine"] = _machine_section(previous)
+    text = render(existing, bodies)
+    if args.quick:
+        text = text.replace(HEADER, HEADER + "\n**A quick run: tiny sizes, the figures mean nothing.**\n", 1)
+    out.write_text(text)
+    print(f"bench: wrote {out}", file=sys.stderr)
+    return 1 if failed else 0
+
+
+def _previous_runs(existing: str | None) -> dict[str, tuple[str, float, float]]:
+    """The when/load rows of sections measured earlier (kept when only some sections rerun)."""
+    found: dict[str, tuple[str, float, float]] = {}
+    if not existing:
+        return found
+    for m in re.finditer(r"^\| (\w+) \| ([\d-]+ [\d:]+) \| ([\d.]+) → ([\d.]+) \|$", existing, re.M):
+        found[m.group(1)] = (m.group(2), float(m.group(3)), float(m.group(4)))
+    return found
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,42 @@
+"""bench.common and the report writer of ``python -m bench``."""
+
+from __future__ import annotations
+
+import math
+
+from bench.__main__ import _marker, render
+from bench.common import Summary, fmt, machine_info, pct, table
+
+
+def test_summary_percentiles() -> None:
+    s = Summary.of(list(range(1, 101)))
+    assert s.n == 100
+    assert s.median == 50.5
+    assert 99 <= s.p99 <= 100
+    assert s.max == 100
+    assert math.isnan(Summary.of([]).median)
+
+
+def test_table_and_numbers() -> None:
+    text = table(("a", "b"), [("x", 1)])
+    assert text.splitlines() == ["| a | b |", "|---|---:|", "| x | 1 |"]
+    assert fmt(1234.5, 0) == "1,234"
+    assert fmt(float("nan")) == "n/a"
+    assert pct(0.0123, 2) == "1.23%"
+
+
+def test_machine_info_names_the_machine() -> None:
+    info = machine_info()
+    assert int(info["nproc"]) >= 1
+    assert info["torch"].startswith("2.")
+
+
+def test_render_replaces_only_its_sections_and_keeps_notes() -> None:
+    first = render(None, {"workload": "W1", "headless": "H1"})
+    start, end = _marker("workload")
+    assert f"{start}\nW1\n{end}" in first
+    edited = first.replace(end, end + "\n\nA note written by hand.", 1)
+    second = render(edited, {"workload": "W2"})
+    assert "W2" in second and "W1" not in second
+    assert "H1" in second
+    assert "A note written by hand." in second
