@@ -66,9 +66,11 @@
       $("countdown-text").textContent = ui.session && ui.session.status === "paused" ? "Paused: resume to restart the countdown." : "";
       $("countdown-bar").style.width = "0%";
       card.dataset.proposalId = "";
+      card.dataset.deadline = "";
       return;
     }
     card.dataset.proposalId = p.proposal_id;
+    card.dataset.deadline = p.deadline || "";
     label.classList.remove("idle");
     label.textContent = p.action;
     label.dataset.action = p.action;
@@ -90,6 +92,19 @@
     return `${step.executed_action} ran.`;
   }
 
+  function addRecent(step) {
+    const li = document.createElement("li");
+    if (step.intervened) li.className = "intervened";
+    const left = document.createElement("span");
+    left.textContent = `#${step.step} ${step.decision.replace("_", " ")}`;
+    const right = document.createElement("span");
+    right.textContent = step.intervened ? `${step.proposed_action} → ${step.executed_action}` : step.executed_action;
+    li.append(left, right);
+    const list = $("recent");
+    list.prepend(li);
+    while (list.children.length > 30) list.lastChild.remove();
+  }
+
   function renderFeedback(step) {
     const box = $("feedback");
     box.replaceChildren();
@@ -107,16 +122,6 @@
       deltas.appendChild(span);
     }
     box.appendChild(deltas);
-    const li = document.createElement("li");
-    if (step.intervened) li.className = "intervened";
-    const left = document.createElement("span");
-    left.textContent = `#${step.step} ${step.decision.replace("_", " ")}`;
-    const right = document.createElement("span");
-    right.textContent = step.intervened ? `${step.proposed_action} → ${step.executed_action}` : step.executed_action;
-    li.append(left, right);
-    const list = $("recent");
-    list.prepend(li);
-    while (list.children.length > 30) list.lastChild.remove();
   }
 
   function addStep(step) {
@@ -125,6 +130,7 @@
     ui.history.push(step);
     if (ui.history.length > 2000) ui.history.splice(0, ui.history.length - 2000);
     renderFeedback(step);
+    addRecent(step);
     renderGauges(step.state_after);
     window.SparcCharts.draw(ui.history, chartOpts);
     return true;
@@ -232,6 +238,7 @@
       renderProposal(d.proposal);
       const last = d.history[d.history.length - 1];
       $("recent").replaceChildren();
+      d.history.slice(-30).forEach(addRecent);
       if (last) renderFeedback(last);
       if (!d.proposal && last) renderGauges(last.state_after);
       window.SparcCharts.draw(ui.history, chartOpts);
