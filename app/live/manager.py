@@ -149,6 +149,11 @@ class LiveManager:
         self._stopping = False
         self._timer_thread: threading.Thread | None = None
         self._executor = ThreadPoolExecutor(max_workers=workers, thread_name_prefix="sparc-live")
+        # Pending proposals after a decision are persisted off the decision's path (see _persist_pending).
+        self._pending_writes: dict[str, dict[str, Any]] = {}
+        self._writing: str | None = None
+        self._writer_cv = threading.Condition()
+        self._writer_thread: threading.Thread | None = None
         subscribe = getattr(self.clock, "subscribe", None)
         if callable(subscribe):
             subscribe(self._wake)
@@ -159,6 +164,10 @@ class LiveManager:
         """Start the timer and reload the sessions that were running (in the background)."""
         self._timer_thread = threading.Thread(target=self._timer_loop, name="sparc-live-timer", daemon=True)
         self._timer_thread.start()
+        self._writer_thread = threading.Thread(
+            target=self._writer_loop, name="sparc-live-pending", daemon=True
+        )
+        self._writer_thread.start()
         for info in self.store.list_sessions():
             if info.status == "running":
                 self._executor.submit(self._warm, str(info.id))
@@ -171,6 +180,11 @@ class LiveManager:
         if self._timer_thread is not None:
             self._timer_thread.join(timeout=5)
         self._executor.shutdown(wait=True, cancel_futures=True)
+        with self._writer_cv:
+            self._writer_cv.notify_all()
+        if self._writer_thread is not None:
+            self._writer_thread.join(timeout=10)
+        self._flush_pending_writes()
         self.broker.close()
 
     # == sessions =================================================================================
@@ -360,7 +374,7 @@ class LiveManager:
         step = self._step_view(live, record, pending.proposal_id, decided_at)
         live.history.append(step)
         self._emit(live, "step", (step, info))
-        next_proposal = self._propose_locked(live)
+        next_proposal = self._propose_locked(live, sync=False)
         outcome = DecisionView(step=step, next_proposal=next_proposal, requested_action=requested)
         live.remember(outcome)
         return outcome
@@ -375,7 +389,7 @@ class LiveManager:
         self._execute_locked(live, Decision(None, None), decided_at=p.deadline, requested=None)
         return 1
 
-    def _propose_locked(self, live: LiveSession) -> ProposalView | None:
+    def _propose_locked(self, live: LiveSession, *, sync: bool = True) -> ProposalView | None:
         if live.info.status != "running":
             live.proposal = None
             return None
@@ -394,7 +408,7 @@ class LiveManager:
             deadline=None if countdown is None else now + countdown,
             countdown_s=countdown,
         )
-        self._persist_pending(live)
+        self._persist_pending(live, sync=sync)
         self._emit(live, "proposal", live.proposal)
         self._schedule(live.proposal, live.id)
         return live.proposal
@@ -412,21 +426,68 @@ class LiveManager:
         self._emit(live, "proposal", live.proposal)
         self._schedule(live.proposal, live.id)
 
-    def _persist_pending(self, live: LiveSession) -> None:
+    def _persist_pending(self, live: LiveSession, *, sync: bool = True) -> None:
+        """Record the pending proposal and its deadline, so that a restart finds them.
+
+        After a decision the write is queued for a background thread: the decision's own commit
+        is the only one on its path. Losing a queued write (a crash) only costs the deadline: the
+        proposal itself is rebuilt from the log, and gets a fresh countdown.
+        """
         p = live.proposal
         assert p is not None
-        proposed_at = datetime.fromtimestamp(p.proposed_at, UTC)
-        deadline = to_datetime(p.deadline)
-        self.store.set_pending(
-            live.id, proposal_id=p.proposal_id, step=p.step, proposed_at=proposed_at, deadline=deadline
-        )
+        args: dict[str, Any] = {
+            "proposal_id": p.proposal_id,
+            "step": p.step,
+            "proposed_at": datetime.fromtimestamp(p.proposed_at, UTC),
+            "deadline": to_datetime(p.deadline),
+        }
+        if sync or self._writer_thread is None or self._stopping:
+            with self._writer_cv:
+                self._pending_writes.pop(live.id, None)
+                while self._writing == live.id:
+                    self._writer_cv.wait()
+            self.store.set_pending(live.id, **args)
+        else:
+            with self._writer_cv:
+                self._pending_writes[live.id] = args
+                self._writer_cv.notify_all()
         live.info = replace(
             live.info,
             pending_proposal_id=p.proposal_id,
             pending_step=p.step,
-            pending_proposed_at=proposed_at,
-            pending_deadline=deadline,
+            pending_proposed_at=args["proposed_at"],
+            pending_deadline=args["deadline"],
         )
+
+    def _writer_loop(self) -> None:
+        while True:
+            with self._writer_cv:
+                while not self._pending_writes and not self._stopping:
+                    self._writer_cv.wait()
+                if self._stopping:
+                    return
+                sid, args = self._pending_writes.popitem()
+                self._writing = sid
+            try:
+                self._write_pending(sid, args)
+            finally:
+                with self._writer_cv:
+                    self._writing = None
+                    self._writer_cv.notify_all()
+
+    def _write_pending(self, sid: str, args: dict[str, Any]) -> None:
+        try:
+            self.store.set_pending(sid, **args)
+        except StoreError:  # stale: the session moved on (or ended) before the write
+            pass
+        except Exception:
+            log.exception("could not record the pending proposal of session %s", sid)
+
+    def _flush_pending_writes(self) -> None:
+        with self._writer_cv:
+            writes, self._pending_writes = self._pending_writes, {}
+        for sid, args in writes.items():
+            self._write_pending(sid, args)
 
     def _emit(self, live: LiveSession, kind: EventKind, data: Any) -> None:
         # Called under the session's lock after the commit: streams see events in commit order.

@@ -280,3 +280,24 @@ def test_start_reloads_running_sessions(make_manager: Callable[..., LiveManager]
     while second.store.get_session(sid).step_count < 1 and time.monotonic() < deadline:
         time.sleep(0.05)
     assert second.store.get_session(sid).step_count == 1
+
+
+def test_pending_after_a_decision_is_written_in_the_background(
+    make_manager: Callable[..., LiveManager], clock: FakeClock
+) -> None:
+    first = make_manager(start=True)
+    sid = first.create(spec()).id
+    out = first.decide(sid, f"{sid}:0", None)
+    assert out.next_proposal is not None
+    deadline = time.monotonic() + 5
+    while first.store.get_session(sid).pending_proposal_id != f"{sid}:1" and time.monotonic() < deadline:
+        time.sleep(0.01)
+    assert first.store.get_session(sid).pending_proposal_id == f"{sid}:1"
+    first.decide(sid, f"{sid}:1", None)
+    first.stop()  # flushes what is queued
+    stored = first.store.get_session(sid)
+    assert stored.pending_proposal_id == f"{sid}:2" and stored.step_count == 2
+    second = make_manager()
+    again = second.proposal(sid)
+    assert again.proposal_id == f"{sid}:2"
+    assert again.deadline == pytest.approx(first.snapshot(sid).proposal.deadline)  # type: ignore[union-attr]
