@@ -15,7 +15,7 @@ from dataclasses import dataclass, field
 from datetime import UTC, datetime
 from typing import Any, Literal, cast
 
-from sqlalchemy import Select, Table, insert, select, update
+from sqlalchemy import Select, Table, bindparam, insert, select, update
 from sqlalchemy.engine import Connection, RowMapping
 
 from app.domain import CONDITIONS, N_ACTIONS
@@ -31,6 +31,22 @@ SupervisorKind = Literal["person", "script", "api"]
 _SESSIONS = cast(Table, SessionModel.__table__)
 _STEPS = cast(Table, StepModel.__table__)
 _CHECKPOINTS = cast(Table, CheckpointModel.__table__)
+
+# Built once: the hot path (one decision) then only binds parameters to cached statements.
+_GET_SESSION = select(_SESSIONS).where(_SESSIONS.c.id == bindparam("sid"))
+_INSERT_STEP = insert(_STEPS)
+_ADVANCE = (
+    update(_SESSIONS)
+    .where(_SESSIONS.c.id == bindparam("sid"))
+    .values(
+        step_count=_SESSIONS.c.step_count + bindparam("n_steps"),
+        interventions=_SESSIONS.c.interventions + bindparam("n_interventions"),
+        pending_proposal_id=None,
+        pending_step=None,
+        pending_proposed_at=None,
+        pending_deadline=None,
+    )
+)
 
 
 def utcnow() -> datetime:
@@ -420,15 +436,9 @@ class Store:
         with self._write(f"storing step {record.step}") as conn:
             info = self._get(conn, session_id)
             self._check_next(info, record.step)
-            conn.execute(insert(_STEPS).values(**values))
+            conn.execute(_INSERT_STEP, values)
             conn.execute(
-                update(_SESSIONS)
-                .where(_SESSIONS.c.id == session_id)
-                .values(
-                    step_count=_SESSIONS.c.step_count + 1,
-                    interventions=_SESSIONS.c.interventions + int(bool(record.intervened)),
-                    **_CLEAR_PENDING,
-                )
+                _ADVANCE, {"sid": session_id, "n_steps": 1, "n_interventions": int(bool(record.intervened))}
             )
             return self._get(conn, session_id)
 
@@ -458,15 +468,10 @@ class Store:
                         decided_at=None,
                     )
                 )
-            conn.execute(insert(_STEPS), rows)
+            conn.execute(_INSERT_STEP, rows)
+            n_interventions = sum(bool(r.intervened) for r in records)
             conn.execute(
-                update(_SESSIONS)
-                .where(_SESSIONS.c.id == session_id)
-                .values(
-                    step_count=_SESSIONS.c.step_count + len(records),
-                    interventions=_SESSIONS.c.interventions + sum(bool(r.intervened) for r in records),
-                    **_CLEAR_PENDING,
-                )
+                _ADVANCE, {"sid": session_id, "n_steps": len(records), "n_interventions": n_interventions}
             )
             return self._get(conn, session_id)
 
@@ -572,7 +577,7 @@ class Store:
 
     @staticmethod
     def _get(conn: Connection, session_id: str) -> SessionInfo:
-        row = conn.execute(select(_SESSIONS).where(_SESSIONS.c.id == session_id)).mappings().first()
+        row = conn.execute(_GET_SESSION, {"sid": session_id}).mappings().first()
         if row is None:
             raise SessionNotFound(session_id)
         return _session_info(row)

@@ -10,7 +10,7 @@ from app.engine import StepRecord
 from app.store import SessionSpec, Store, StoreError, build_interaction, resume_interaction
 from app.supervisor import ImperfectSupervisor, ScriptedSupervisor
 
-LEARNERS = ["random", "paper"]
+LEARNERS = ["random", "paper", "sparc"]
 
 
 def supervisor(seed: int) -> ImperfectSupervisor:

@@ -1,0 +1,129 @@
+"""Storage benchmark: the commit cost per decision and the export of 60,000 steps.
+
+    .venv/bin/python -m bench.storage                    # SQLite file in a temporary folder
+    .venv/bin/python -m bench.storage --db postgresql+psycopg://postgres@127.0.0.1:5432/test
+
+1. Commit cost: ``Store.append_step`` for each of ``--decisions`` steps of one live session
+   (proposal id, times, counters and the cleared pending proposal: the web app's unit of work per
+   decision), each its own durable transaction. The records are computed beforehand, so only the
+   storage is timed. Reported: median, p99, mean, max.
+2. Export: ``--export-steps`` steps (sessions of 1,000 steps, stored with ``append_steps``)
+   written by ``write_export`` in each format: wall time and file size.
+"""
+
+from __future__ import annotations
+
+import argparse
+import platform
+import statistics
+import tempfile
+import time
+from datetime import UTC, datetime, timedelta
+from pathlib import Path
+
+from sqlalchemy import event
+
+from app.engine import run
+from app.learner import make_learner
+from app.sim import ChildEnv
+from app.store import SessionSpec, Store, open_database
+from app.store.export import FORMATS, select_sessions, write_export
+from app.supervisor import ScriptedSupervisor
+
+
+def _records(steps: int, seed: int) -> list:
+    return run(ChildEnv("high"), make_learner("random", seed=seed), ScriptedSupervisor(), steps, seed)
+
+
+def _percentile(values: list[float], q: float) -> float:
+    ordered = sorted(values)
+    return ordered[min(len(ordered) - 1, round(q * (len(ordered) - 1)))]
+
+
+def bench_commits(store: Store, decisions: int) -> dict[str, float]:
+    """Milliseconds per ``append_step`` (one durable transaction per decision)."""
+    records = _records(decisions, seed=0)
+    info = store.create_session(SessionSpec(name="bench-commit", learner="random", seed=0))
+    t0 = datetime.now(UTC)
+    times: list[float] = []
+    for i, record in enumerate(records):
+        proposed = t0 + timedelta(seconds=3 * i)
+        start = time.perf_counter()
+        store.append_step(
+            info.id,
+            record,
+            proposal_id=f"p{i}",
+            proposed_at=proposed,
+            deadline=proposed + timedelta(seconds=3),
+            decided_at=proposed + timedelta(seconds=1),
+        )
+        times.append((time.perf_counter() - start) * 1000)
+    return {
+        "median": statistics.median(times),
+        "p99": _percentile(times, 0.99),
+        "mean": statistics.fmean(times),
+        "max": max(times),
+    }
+
+
+def bench_export(store: Store, steps: int, folder: Path) -> dict[str, tuple[float, int]]:
+    """Seconds and bytes per format for ``steps`` stored steps."""
+    per_session = 1000
+    for s in range(max(1, steps // per_session)):
+        info = store.create_session(SessionSpec(name=f"bench-export-{s}", learner="random", seed=s))
+        store.append_steps(info.id, _records(min(per_session, steps - s * per_session), seed=s))
+    sessions = select_sessions(store, [], learner="random")
+    sessions = [s for s in sessions if s.name.startswith("bench-export-")]
+    results = {}
+    for fmt in FORMATS:
+        out = folder / fmt / f"steps.{fmt}"
+        start = time.perf_counter()
+        result = write_export(store, sessions, fmt, out)
+        elapsed = time.perf_counter() - start
+        assert result.rows == steps, (result.rows, steps)
+        results[fmt] = (elapsed, out.stat().st_size)
+    return results
+
+
+def main(argv: list[str] | None = None) -> None:
+    parser = argparse.ArgumentParser(prog="python -m bench.storage", description=__doc__.splitlines()[0])
+    parser.add_argument("--db", help="database URL (default: a SQLite file in a temporary folder)")
+    parser.add_argument("--decisions", type=int, default=2000)
+    parser.add_argument("--export-steps", type=int, default=60_000)
+    parser.add_argument("--no-export", action="store_true")
+    parser.add_argument(
+        "--synchronous",
+        choices=["FULL", "NORMAL"],
+        default="FULL",
+        help="SQLite only: NORMAL shows what the fsync costs (the app always uses FULL)",
+    )
+    args = parser.parse_args(argv)
+
+    with tempfile.TemporaryDirectory(prefix="sparc-bench-") as tmp:
+        url = args.db or f"sqlite:///{Path(tmp) / 'bench.db'}"
+        db = open_database(url)
+        if db.is_sqlite and args.synchronous != "FULL":
+            pragma = f"PRAGMA synchronous={args.synchronous}"
+            event.listen(db.engine, "connect", lambda c, _r: c.execute(pragma))
+        db.upgrade()
+        store = Store(db)
+        print(f"machine: {platform.machine()} {platform.processor() or ''} {platform.platform()}")
+        sync = f" (synchronous={args.synchronous})" if db.is_sqlite else ""
+        print(f"database: {db.url.render_as_string(hide_password=True)}{sync}")
+        c = bench_commits(store, args.decisions)
+        print(
+            f"commit per decision ({args.decisions} append_step): median {c['median']:.3f} ms, "
+            f"p99 {c['p99']:.3f} ms, mean {c['mean']:.3f} ms, max {c['max']:.3f} ms"
+        )
+        if not args.no_export:
+            for fmt, (seconds, size) in bench_export(store, args.export_steps, Path(tmp)).items():
+                print(f"export {args.export_steps} steps as {fmt:7s}: {seconds:6.2f} s, {size / 1e6:7.2f} MB")
+        if args.db:
+            for s in store.list_sessions():
+                if s.name.startswith("bench-"):
+                    store.delete_session(s.id)
+        db.dispose()
+
+
+if __name__ == "__main__":
+    main()
