@@ -1,0 +1,61 @@
+"""``sparc serve``: migrations, then uvicorn; bad settings are one line; shutdown is quick."""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import httpx
+import pytest
+
+from app.cli import main
+from app.web.server import free_port
+
+
+def test_bad_port_is_one_line(capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["serve", "--port", "0"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("error: bad setting port") and "\n" not in err
+
+
+@pytest.mark.slow
+def test_serve_applies_migrations_and_stops_quickly_with_an_open_stream(tmp_path: Path) -> None:
+    port = free_port()
+    db = tmp_path / "serve.db"
+    env = {**os.environ, "SPARC_PORT": str(port), "SPARC_DATABASE_URL": f"sqlite:///{db}"}
+    proc = subprocess.Popen(
+        [sys.executable, "-c", "from app.cli import entry; entry()", "serve"],
+        env=env,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+    )
+    try:
+        url = f"http://127.0.0.1:{port}"
+        deadline = time.monotonic() + 30
+        while True:
+            try:
+                httpx.get(f"{url}/api/sessions", timeout=1)
+                break
+            except httpx.HTTPError:
+                if time.monotonic() > deadline or proc.poll() is not None:
+                    raise AssertionError("sparc serve did not start") from None
+                time.sleep(0.2)
+        sid = httpx.post(f"{url}/api/sessions", json={"learner": "random"}).json()["id"]
+        with httpx.Client(timeout=None) as http, http.stream("GET", f"{url}/api/sessions/{sid}/events") as r:
+            next(r.iter_lines())  # the stream is open
+            t0 = time.monotonic()
+            proc.send_signal(signal.SIGINT)
+            proc.wait(timeout=15)
+            took = time.monotonic() - t0
+        assert took < 6, f"shutdown took {took:.1f} s"
+        assert db.exists()
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+        if proc.stdout is not None:
+            proc.stdout.close()
