@@ -588,18 +588,21 @@ class LiveManager:
                 return live
             loading = self._loading.setdefault(session_id, threading.Lock())
         with loading:
-            with self._registry_lock:
-                live = self._sessions.get(session_id)
-            if live is not None:
+            try:
+                with self._registry_lock:
+                    live = self._sessions.get(session_id)
+                if live is not None:
+                    return live
+                info = self.store.get_session(session_id)  # raises SessionNotFound
+                if info.status == "ended":
+                    return None
+                live = self._load(info)
+                with self._registry_lock:
+                    self._sessions[session_id] = live
                 return live
-            info = self.store.get_session(session_id)  # raises SessionNotFound
-            if info.status == "ended":
-                return None
-            live = self._load(info)
-            with self._registry_lock:
-                self._sessions[session_id] = live
-                self._loading.pop(session_id, None)
-            return live
+            finally:
+                with self._registry_lock:
+                    self._loading.pop(session_id, None)
 
     def _load(self, info: SessionInfo) -> LiveSession:
         """Rebuild a session from its log after a restart (or an eviction)."""
