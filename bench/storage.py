@@ -9,6 +9,10 @@
    storage is timed. Reported: median, p99, mean, max.
 2. Export: ``--export-steps`` steps (sessions of 1,000 steps, stored with ``append_steps``)
    written by ``write_export`` in each format: wall time and file size.
+3. ``--retrain``: the paper's "generic strategy from earlier children": supervised sessions on the
+   ``high`` and ``asymmetric`` children are stored, a learner is retrained on their decisions, and
+   a new ``low`` child is supervised for 100 steps starting from it or from scratch (20 seeds);
+   reported: interventions in those 100 steps.
 """
 
 from __future__ import annotations
@@ -85,12 +89,57 @@ def bench_export(store: Store, steps: int, folder: Path) -> dict[str, tuple[floa
     return results
 
 
+def bench_retrain(
+    store: Store, folder: Path, *, learner: str, seeds: int = 20, teach_seeds: int = 5, teach_steps: int = 500
+) -> dict[str, list[int]]:
+    """Interventions of a new ``low`` child in its first 100 steps: pretrained vs from scratch."""
+    from app.store import build_interaction, save_model
+    from app.store.retrain import train, training_data
+
+    taught = []
+    for profile in ("high", "asymmetric"):
+        for seed in range(teach_seeds):
+            spec = SessionSpec(
+                name=f"bench-teach-{profile}-{seed}",
+                profile=profile,
+                learner=learner,
+                seed=1000 + seed,
+                supervisor_kind="script",
+            )
+            assert spec.motivation_threshold is not None and spec.engagement_threshold is not None
+            sup = ScriptedSupervisor(spec.motivation_threshold, spec.engagement_threshold)
+            interaction = build_interaction(spec)
+            info = store.create_session(spec)
+            store.append_steps(info.id, [interaction.step(sup) for _ in range(teach_steps)])
+            taught.append(store.get_session(info.id))
+    model = train(training_data(store, taught), learner=learner, epochs=1, seed=0)
+    path = save_model(model, folder / f"{learner}-generic.pt", metadata={"bench": "retrain"})
+
+    low = ScriptedSupervisor(0.9, 0.9)
+    result: dict[str, list[int]] = {"scratch": [], "pretrained": []}
+    for seed in range(seeds):
+        for kind, pretrained in (("scratch", None), ("pretrained", str(path))):
+            spec = SessionSpec(
+                name=f"bench-low-{kind}-{seed}",
+                profile="low",
+                learner=learner,
+                seed=seed,
+                pretrained=pretrained,
+                supervisor_kind="script",
+            )
+            interaction = build_interaction(spec)
+            result[kind].append(sum(interaction.step(low).intervened for _ in range(100)))
+    return result
+
+
 def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(prog="python -m bench.storage", description=__doc__.splitlines()[0])
     parser.add_argument("--db", help="database URL (default: a SQLite file in a temporary folder)")
     parser.add_argument("--decisions", type=int, default=2000)
     parser.add_argument("--export-steps", type=int, default=60_000)
     parser.add_argument("--no-export", action="store_true")
+    parser.add_argument("--retrain", action="store_true", help="also measure pretrained vs scratch on low")
+    parser.add_argument("--learners", default="paper,sparc", help="learners for --retrain")
     parser.add_argument(
         "--synchronous",
         choices=["FULL", "NORMAL"],
@@ -118,6 +167,15 @@ def main(argv: list[str] | None = None) -> None:
         if not args.no_export:
             for fmt, (seconds, size) in bench_export(store, args.export_steps, Path(tmp)).items():
                 print(f"export {args.export_steps} steps as {fmt:7s}: {seconds:6.2f} s, {size / 1e6:7.2f} MB")
+        if args.retrain:
+            for learner in args.learners.split(","):
+                r = bench_retrain(store, Path(tmp), learner=learner)
+                for kind, values in r.items():
+                    print(
+                        f"retrain {learner:6s} low child, first 100 steps, {kind:10s}: interventions mean "
+                        f"{statistics.fmean(values):5.1f} sd {statistics.stdev(values):4.1f} "
+                        f"(min {min(values)}, max {max(values)}, {len(values)} seeds)"
+                    )
         if args.db:
             for s in store.list_sessions():
                 if s.name.startswith("bench-"):

@@ -7,7 +7,7 @@ from app.store.database import DEFAULT_URL, Database, open_database
 from app.store.errors import IncompatibleDatabase, InvalidSpec, SessionNotFound, StoreError
 from app.store.pretrained import load_model, save_model
 from app.store.repository import SessionInfo, SessionSpec, StepRow, Store
-from app.store.resume import build_interaction, resume_interaction, start_session
+from app.store.resume import build_interaction, resume_interaction, save_checkpoint, start_session
 
 __all__ = [
     "DEFAULT_URL",
@@ -24,6 +24,7 @@ __all__ = [
     "load_model",
     "open_database",
     "resume_interaction",
+    "save_checkpoint",
     "save_model",
     "start_session",
 ]

@@ -316,10 +316,16 @@ def to_bytes(table: pa.Table, fmt: str) -> bytes:
         pacsv.write_csv(_iso_table(table), buffer, pacsv.WriteOptions(quoting_style="needed"))
         return buffer.getvalue()
     if fmt in ("jsonl", "json"):
-        rows = _iso_table(table).to_pylist()
+        text = _iso_table(table)
+        names = text.column_names
+        encode = json.JSONEncoder(allow_nan=False).encode
+        lines = [
+            encode(dict(zip(names, row, strict=True)))
+            for row in zip(*(c.to_pylist() for c in text.columns), strict=True)
+        ]
         if fmt == "json":
-            return json.dumps(rows, allow_nan=False).encode()
-        return "".join(json.dumps(row, allow_nan=False) + "\n" for row in rows).encode()
+            return ("[" + ",\n".join(lines) + "]").encode()
+        return "".join(line + "\n" for line in lines).encode()
     raise StoreError(f"unknown export format {fmt!r}: expected one of {', '.join(FORMATS)}")
 
 

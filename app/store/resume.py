@@ -6,13 +6,18 @@ learner exactly as :func:`build_interaction` made them when the session started,
 weights, optimiser and RNG come out as they were, so the next proposal is the one that was
 pending (the pending proposal's id and deadline are on the session row).
 
-A checkpoint at step 0 holds a pretrained learner's state, so a session does not depend on its
-model file staying where it was.
+Checkpoints are a cache: one at step 0 holds a pretrained learner's state (so a session does not
+depend on its model file staying where it was); later ones hold the env's and the learner's whole
+state, so that a long session replays only the steps after its latest checkpoint. Replay checks
+every step against the log, so a stale checkpoint is noticed and skipped.
 """
 
 from __future__ import annotations
 
+import contextlib
 from typing import Any
+
+import numpy as np
 
 from app.engine import Interaction
 from app.learner import make_learner
@@ -76,20 +81,84 @@ def start_session(store: Store, spec: SessionSpec) -> tuple[SessionInfo, Interac
     return info, interaction
 
 
-def resume_interaction(store: Store, session_id: str) -> Interaction:
-    """The session's interaction as it stood after its last stored step."""
-    info = store.get_session(session_id)
+#: After replaying at least this many steps, resume caches a checkpoint so the next resume is short.
+CHECKPOINT_AFTER = 200
+
+
+def save_checkpoint(store: Store, session_id: str, interaction: Interaction) -> int | None:
+    """Cache the interaction's env and learner state at its current step; returns the step.
+
+    Only between steps (no pending proposal: proposing may advance the learner's RNG) and only
+    for an env that can save its state; otherwise nothing is cached and ``None`` is returned.
+    """
+    env = interaction.env
+    if interaction.pending is not None or not hasattr(env, "get_state") or interaction.step_index == 0:
+        return None
+    payload = {
+        "step": interaction.step_index,
+        "env": env.get_state(),
+        "learner": interaction.learner.state_dict(),
+        "obs": [float(v) for v in np.asarray(interaction.observation, dtype=np.float64)],
+    }
+    store.save_checkpoint(session_id, interaction.step_index, dumps(payload))
+    return interaction.step_index
+
+
+def _from_checkpoint(info: SessionInfo, payload: dict[str, Any]) -> Interaction:
+    interaction = build_interaction(info.spec, payload["learner"])
+    interaction.env.set_state(payload["env"])
+    interaction.step_index = int(payload["step"])
+    # The engine has no public "restore": set the observation the next proposal is made on.
+    interaction._obs = np.asarray(payload["obs"], dtype=np.float32)
+    return interaction
+
+
+def _from_scratch(store: Store, info: SessionInfo) -> Interaction:
     state = None
     if info.spec.pretrained is not None:
-        if 0 in store.checkpoints(session_id):
-            payload = loads(store.load_checkpoint(session_id, 0), what="the session's pretrained model")
+        if 0 in store.checkpoints(info.id):
+            payload = loads(store.load_checkpoint(info.id, 0), what="the session's pretrained model")
             state = payload["learner"]
         else:
             state = load_pretrained_state(info.spec)
-    interaction = build_interaction(info.spec, state)
-    for record in store.step_records(session_id):
+    return build_interaction(info.spec, state)
+
+
+def _replay(interaction: Interaction, store: Store, session_id: str) -> int:
+    records = store.step_records(session_id, start=interaction.step_index)
+    for record in records:
         try:
             interaction.replay(record)
         except ValueError as err:
             raise StoreError(f"cannot resume session {session_id}: {err}") from err
+    return len(records)
+
+
+def resume_interaction(store: Store, session_id: str, *, use_checkpoints: bool = True) -> Interaction:
+    """The session's interaction as it stood after its last stored step.
+
+    Starts from the latest cached checkpoint (if any, and if it replays cleanly) and replays the
+    stored steps after it; a long replay leaves a new checkpoint behind.
+    """
+    info = store.get_session(session_id)
+    if use_checkpoints:
+        for step in reversed([s for s in store.checkpoints(session_id) if 0 < s <= info.step_count]):
+            try:
+                interaction = _from_checkpoint(info, loads(store.load_checkpoint(session_id, step)))
+                replayed = _replay(interaction, store, session_id)
+            except (StoreError, KeyError, TypeError, ValueError, RuntimeError):
+                continue  # a stale or unreadable cache entry: the log is the truth, try an older one
+            if replayed >= CHECKPOINT_AFTER:
+                _try_checkpoint(store, session_id, interaction)
+            return interaction
+    interaction = _from_scratch(store, info)
+    replayed = _replay(interaction, store, session_id)
+    if use_checkpoints and replayed >= CHECKPOINT_AFTER:
+        _try_checkpoint(store, session_id, interaction)
     return interaction
+
+
+def _try_checkpoint(store: Store, session_id: str, interaction: Interaction) -> None:
+    # A cache: failing to write it (full disk, read-only database) must not fail the resume.
+    with contextlib.suppress(StoreError):
+        save_checkpoint(store, session_id, interaction)

@@ -6,11 +6,26 @@ from datetime import UTC, datetime, timedelta
 
 import pytest
 
+from app.domain import Decision
 from app.engine import StepRecord
-from app.store import SessionSpec, Store, StoreError, build_interaction, resume_interaction
+from app.store import SessionSpec, Store, StoreError, build_interaction, resume_interaction, save_checkpoint
+from app.store.resume import CHECKPOINT_AFTER
 from app.supervisor import ImperfectSupervisor, ScriptedSupervisor
 
 LEARNERS = ["random", "paper", "sparc"]
+
+
+def answers(records: list[StepRecord]):  # type: ignore[no-untyped-def]
+    """A supervisor that gives the logged answers, one step after another."""
+    it = iter(records)
+
+    def decide(obs, proposed):  # type: ignore[no-untyped-def]
+        record = next(it)
+        return Decision(
+            None if record.decision == "timed_out" else record.executed_action, record.response_time_ms
+        )
+
+    return decide
 
 
 def supervisor(seed: int) -> ImperfectSupervisor:
@@ -91,3 +106,54 @@ def test_a_tampered_log_fails_loudly(store: Store) -> None:
         )
     with pytest.raises(StoreError, match="replay diverged at step 4"):
         resume_interaction(store, info.id)
+
+
+@pytest.mark.parametrize("learner", LEARNERS)
+def test_checkpoints_give_the_same_interaction(store: Store, learner: str) -> None:
+    spec = SessionSpec(name="c", learner=learner, seed=8)
+    reference = build_interaction(spec)
+    sup = supervisor(1)
+    n = CHECKPOINT_AFTER
+    expected = [reference.step(sup) for _ in range(n + 100)]
+    info = store.create_session(spec)
+    store.append_steps(info.id, expected[: n + 20])
+
+    first = resume_interaction(store, info.id)  # a long replay leaves a checkpoint
+    assert store.checkpoints(info.id) == [n + 20]
+    log = answers(expected[n + 20 :])
+    store.append_steps(info.id, [first.step(log) for _ in range(30)])
+    from_cache = resume_interaction(store, info.id)
+    from_log = resume_interaction(store, info.id, use_checkpoints=False)
+    assert from_cache.step_index == from_log.step_index == n + 50
+    assert from_cache.propose() == from_log.propose()
+    store.append_steps(info.id, [from_cache.step(log) for _ in range(50)])
+    assert store.step_records(info.id) == expected
+
+
+def test_a_bad_checkpoint_is_skipped(store: Store) -> None:
+    spec = SessionSpec(name="b", learner="paper", seed=3)
+    reference = build_interaction(spec)
+    expected = [reference.step(supervisor(2)) for _ in range(40)]
+    info = store.create_session(spec)
+    store.append_steps(info.id, expected[:30])
+    store.save_checkpoint(info.id, 20, b"garbage")
+    interaction = build_interaction(spec)
+    for record in expected[:10]:
+        interaction.replay(record)
+    save_checkpoint(store, info.id, interaction)  # a checkpoint that disagrees with the log at step 10
+    with store.db.writer.begin() as conn:
+        conn.exec_driver_sql("UPDATE checkpoints SET step = 25 WHERE step = 10")
+    resumed = resume_interaction(store, info.id)
+    log = answers(expected[30:])
+    store.append_steps(info.id, [resumed.step(log) for _ in range(10)])
+    assert store.step_records(info.id) == expected
+
+
+def test_no_checkpoint_while_a_proposal_is_pending(store: Store) -> None:
+    spec = SessionSpec(name="p", learner="random", seed=3)
+    interaction = build_interaction(spec)
+    info = store.create_session(spec)
+    store.append_step(info.id, interaction.step(ScriptedSupervisor()))
+    interaction.propose()
+    assert save_checkpoint(store, info.id, interaction) is None
+    assert store.checkpoints(info.id) == []
