@@ -55,10 +55,13 @@ class SparcConfig:
     """Networks in the ensemble; their disagreement lowers the confidence."""
     learning_rate: float = 0.01
     """Adam's step size."""
-    batch_size: int = 64
+    batch_size: int = 128
     """Samples per member per update: the newest decision plus draws from all past ones
     (all of them while there are fewer)."""
     updates_per_step: int = 1
+    update_every: int = 2
+    """Take the ``updates_per_step`` updates only every ``update_every`` decisions (surprises
+    are learnt from at once whatever this says)."""
     """Adam updates after every decision."""
     surprise_updates: int = 8
     """Extra updates when the executed action is not the one the learner would have proposed."""
@@ -78,7 +81,7 @@ class SparcConfig:
     """Adam's denominator floor."""
 
     def __post_init__(self) -> None:
-        for name in ("hidden", "members", "batch_size", "updates_per_step"):
+        for name in ("hidden", "members", "batch_size", "updates_per_step", "update_every"):
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, int) or value <= 0:
                 raise ValueError(f"{name} must be a positive integer, got {value!r}")
@@ -155,13 +158,13 @@ class Ensemble:
         mean: Adam's steps do not depend on the gradients' scale, and it saves an operation.)
         """
         p, g = self.params, self.grads
-        z1 = torch.baddbmm(p["b1"], x, p["w1"])  # (K, B, H)
-        h = torch.relu(z1)
+        h = torch.relu(torch.baddbmm(p["b1"], x, p["w1"]))  # (K, B, H)
         logits = torch.baddbmm(p["b2"], h, p["w2"])  # (K, B, 3)
         dlogits = torch.softmax(logits, dim=2).sub_(onehot)
         torch.bmm(h.transpose(1, 2), dlogits, out=g["w2"])
         torch.sum(dlogits, dim=1, keepdim=True, out=g["b2"])
-        dz1 = torch.bmm(dlogits, self.w2t).mul_(z1 > 0)
+        # ReLU's derivative (aten's own backward op: one call instead of a mask and a product).
+        dz1 = torch.ops.aten.threshold_backward(torch.bmm(dlogits, self.w2t), h, 0)
         torch.bmm(x.transpose(1, 2), dz1, out=g["w1"])
         torch.sum(dz1, dim=1, keepdim=True, out=g["b1"])
 
@@ -192,7 +195,8 @@ class SparcLearner:
         self.decisions = 0
         self.surprises = 0
         # Every past decision, one row each: the raw input, then the one-hot executed action.
-        self._replay = torch.zeros((256, N_INPUTS + N_ACTIONS))
+        self._replay = torch.zeros((0, N_INPUTS + N_ACTIONS))
+        self._grow(256)
         self._eye = torch.eye(N_ACTIONS)
         # Running input statistics (Welford), as python floats: three values are cheaper there.
         self._mean = [0.0] * N_INPUTS
@@ -201,6 +205,8 @@ class SparcLearner:
         # one-hot part passes through with offset 0 and scale 1).
         self._offset = torch.zeros(N_INPUTS + N_ACTIONS)
         self._scale = torch.ones(N_INPUTS + N_ACTIONS)
+        # numpy views of the same memory, for cheap writes of a few values (plumbing, not maths).
+        self._offset_np, self._scale_np = self._offset.numpy(), self._scale.numpy()
         self._step = torch.zeros(())
         self._cache: tuple[torch.Tensor, int] | None = None
 
@@ -219,7 +225,9 @@ class SparcLearner:
         the members disagree as well as when each of them is unsure.
         """
         x = _as_input(obs)
-        probs = self.probabilities(x.numpy()).mean(dim=0).tolist()
+        with torch.no_grad():
+            logits = self.net.logits(self._normalised(x).view(1, 1, N_INPUTS))
+            probs = torch.softmax(logits, dim=2).mean(dim=0).view(N_ACTIONS).tolist()
         action = max(range(N_ACTIONS), key=probs.__getitem__)
         ranked = sorted(probs, reverse=True)
         confidence = min(1.0, max(0.0, ranked[0] - ranked[1]))
@@ -242,24 +250,32 @@ class SparcLearner:
             predicted = int(self.probabilities(x.numpy()).mean(dim=0).argmax())
         self._cache = None
         self._store(x, action)
-        updates = self.config.updates_per_step
+        c = self.config
+        updates = c.updates_per_step if self.decisions % c.update_every == 0 else 0
         if predicted != action:
             self.surprises += 1
-            updates += self.config.surprise_updates
+            updates += c.surprise_updates
         with torch.no_grad():
             for _ in range(updates):
                 self._update()
 
+    def _grow(self, rows: int) -> None:
+        old = self._replay
+        self._replay = torch.zeros((rows, N_INPUTS + N_ACTIONS))
+        self._replay[: len(old)] = old
+        self._replay_np = self._replay.numpy()
+
     def _store(self, x: torch.Tensor, action: int) -> None:
         n = self.decisions
         if n == len(self._replay):  # grow by doubling: every past decision is kept
-            self._replay = torch.cat([self._replay, torch.zeros_like(self._replay)])
-        row = self._replay[n]
-        row[:N_INPUTS] = x
+            self._grow(2 * n)
+        values = x.tolist()
+        row = self._replay_np[n]
+        row[:N_INPUTS] = values
         row[N_INPUTS + action] = 1.0
         self.decisions = n + 1
         if self.config.normalise:
-            for i, value in enumerate(x.tolist()):
+            for i, value in enumerate(values):
                 delta = value - self._mean[i]
                 self._mean[i] += delta / self.decisions
                 self._m2[i] += delta * (value - self._mean[i])
@@ -267,10 +283,10 @@ class SparcLearner:
 
     def _refresh_inputs(self) -> None:
         floor, n = self.config.std_floor, self.decisions
-        scale = [1.0 / max(floor, math.sqrt(m2 / n)) for m2 in self._m2]
-        offset = [-mean * k for mean, k in zip(self._mean, scale, strict=True)]
-        self._scale = torch.tensor(scale + [1.0] * N_ACTIONS)
-        self._offset = torch.tensor(offset + [0.0] * N_ACTIONS)
+        for i in range(N_INPUTS):
+            scale = 1.0 / max(floor, math.sqrt(self._m2[i] / n))
+            self._scale_np[i] = scale
+            self._offset_np[i] = -self._mean[i] * scale
 
     def _normalised(self, x: torch.Tensor) -> torch.Tensor:
         """Standardised inputs: ``x`` is ``(..., 3)`` or replay rows ``(..., 6)``."""
@@ -287,7 +303,7 @@ class SparcLearner:
         else:
             index = torch.randint(0, n - 1, (k, b), generator=self._generator)
             index[:, 0] = n - 1
-            rows = self._replay[index]
+            rows = torch.index_select(self._replay, 0, index.view(-1)).view(k, b, -1)
         rows = self._normalised(rows)
         return rows[..., :N_INPUTS], rows[..., N_INPUTS:]
 
@@ -349,7 +365,7 @@ class SparcLearner:
         self.updates = int(state["adam"]["step"])
         obs, actions = state["replay"]["obs"], state["replay"]["actions"]
         n = len(actions)
-        self._replay = torch.zeros((max(256, 1 << max(0, n - 1).bit_length()), N_INPUTS + N_ACTIONS))
+        self._grow(max(256, 1 << max(0, n - 1).bit_length()))
         self._replay[:n, :N_INPUTS] = obs
         self._replay[:n, N_INPUTS:] = self._eye[actions.long()]
         self.decisions = n

@@ -75,14 +75,14 @@ def test_proposals_have_three_scores_in_range_and_confidence_in_0_1() -> None:
         assert isinstance(proposal.confidence, float) and 0.0 <= proposal.confidence <= 1.0
 
 
-def test_confidence_grows_where_it_has_been_taught_and_members_disagree_elsewhere() -> None:
+def test_confidence_is_high_inside_a_region_and_low_on_a_boundary(labelled_set) -> None:
     learner = make_learner("sparc", seed=0)
-    fresh = learner.propose(np.array([0.5, 0.5, 0.5], dtype=np.float32)).confidence
-    obs = np.array([0.5, 0.8, 0.8], dtype=np.float32)
-    for _ in range(30):
-        learner.propose(obs)
-        learner.learn(obs, 2)
-    assert learner.propose(obs).confidence > 0.9 > fresh
+    untaught = learner.propose(np.array([0.5, 0.9, 0.9], dtype=np.float32)).confidence
+    train(learner, *labelled_set, passes=3)
+    inside = learner.propose(np.array([0.5, 0.9, 0.9], dtype=np.float32)).confidence
+    boundary = learner.propose(np.array([0.5, 0.9, 0.5], dtype=np.float32)).confidence
+    assert inside > 0.9 > untaught
+    assert boundary < inside - 0.1
 
 
 def test_the_same_seed_gives_identical_learners_and_other_seeds_differ() -> None:
