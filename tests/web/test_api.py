@@ -308,3 +308,21 @@ def test_openapi_docs(client: TestClient) -> None:
     paths = client.get("/openapi.json").json()["paths"]
     for path in ("/api/sessions", "/api/sessions/{session_id}/decisions", "/api/sessions/{session_id}/steps"):
         assert path in paths
+
+
+def test_create_from_a_pretrained_model(client: TestClient, tmp_path: Any) -> None:
+    import numpy as np
+
+    from app.learner import make_learner
+    from app.store import save_model
+
+    learner = make_learner("paper", seed=5)
+    obs = np.array([0.3, 0.9, 0.2], dtype="float32")
+    for _ in range(50):
+        learner.learn(obs, 0)  # low motivation: encouragement
+    path = save_model(learner, tmp_path / "model.sparc")
+    s = create(client, learner="paper", pretrained=str(path), seed=9)
+    assert s["pretrained"] == str(path)
+    assert proposal(client, s["id"])["scores"]  # the session runs from the model
+    r = client.post("/api/sessions", json={"learner": "sparc", "pretrained": str(path)})
+    assert r.status_code == 422 and "paper" in r.json()["detail"]

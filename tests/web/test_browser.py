@@ -125,8 +125,12 @@ def test_accept_with_space(page: Page, live_server: ServerThread) -> None:
     page.keyboard.press("Space")
     expect(page.locator("#step-count")).to_have_text("1")
     expect(page.locator("#feedback .verdict")).to_contain_text(f"Accepted: {action} ran")
+    expect(page.locator("#proposal")).to_have_attribute("data-proposal-id", f"{sid}:1")
+    expect(page.locator("#accept")).to_be_enabled()
+    page.keyboard.press("Enter")
+    expect(page.locator("#step-count")).to_have_text("2")
     with SupervisorClient(live_server.url) as api:
-        assert api.steps(sid)[0]["decision"] == "accepted"
+        assert [s["decision"] for s in api.steps(sid)] == ["accepted", "accepted"]
 
 
 def test_override_with_a_click_and_with_key_2(page: Page, live_server: ServerThread) -> None:
@@ -136,6 +140,7 @@ def test_override_with_a_click_and_with_key_2(page: Page, live_server: ServerThr
     page.click(f".override[data-action={other}]")
     expect(page.locator("#step-count")).to_have_text("1")
     expect(page.locator("#feedback .verdict")).to_contain_text(f"You chose {other}")
+    expect(page.locator("#proposal")).to_have_attribute("data-proposal-id", f"{sid}:1")
     expect(page.locator("#accept")).to_be_enabled()
     page.keyboard.press("2")
     expect(page.locator("#step-count")).to_have_text("2")
