@@ -43,13 +43,17 @@ def training_data(store: Store, sessions: Sequence[SessionInfo]) -> TrainingData
     ids = [s.id for s in sessions if s.spec.condition == "supervised"]
     states: list[tuple[float, float, float]] = []
     actions: list[int] = []
-    query = (
-        select(_STEPS.c.performance, _STEPS.c.engagement, _STEPS.c.motivation, _STEPS.c.executed_action)
-        .where(_STEPS.c.session_id.in_(ids), _STEPS.c.decision.in_(TEACHING_DECISIONS))
-        .order_by(_STEPS.c.session_id, _STEPS.c.step)
-    )
-    if ids:
-        with translate_errors("reading decisions"), store.db.engine.connect() as conn:
+    # Session by session in the order given (ids are random: ordering by them would make the
+    # training order, hence the model, differ from run to run).
+    with translate_errors("reading decisions"), store.db.engine.connect() as conn:
+        for session_id in ids:
+            query = (
+                select(
+                    _STEPS.c.performance, _STEPS.c.engagement, _STEPS.c.motivation, _STEPS.c.executed_action
+                )
+                .where(_STEPS.c.session_id == session_id, _STEPS.c.decision.in_(TEACHING_DECISIONS))
+                .order_by(_STEPS.c.step)
+            )
             for p, e, m, a in conn.execute(query):
                 states.append((p, e, m))
                 actions.append(int(a))
