@@ -301,3 +301,41 @@ def test_pending_after_a_decision_is_written_in_the_background(
     again = second.proposal(sid)
     assert again.proposal_id == f"{sid}:2"
     assert again.deadline == pytest.approx(first.snapshot(sid).proposal.deadline)  # type: ignore[union-attr]
+
+
+@pytest.mark.slow
+def test_many_sessions_deciding_and_timing_out_at_once(make_manager: Callable[..., LiveManager]) -> None:
+    import random
+
+    manager = make_manager(clock_=SystemClock(), start=True)
+    sids = [manager.create(spec(name=f"s{i}", seed=i, countdown_s=0.5)).id for i in range(20)]
+    errors: list[BaseException] = []
+    decided = {sid: 0 for sid in sids}
+
+    def supervise(sid: str, rng: random.Random) -> None:
+        try:
+            for _ in range(15):
+                time.sleep(rng.uniform(0, 0.6))  # sometimes too late: the proposal runs
+                try:
+                    p = manager.proposal(sid)
+                    manager.decide(sid, p.proposal_id, rng.choice([None, "encouragement", "waving"]))
+                    decided[sid] += 1
+                except Conflict:
+                    pass
+        except BaseException as exc:  # surfaced below
+            errors.append(exc)
+
+    threads = [threading.Thread(target=supervise, args=(sid, random.Random(i))) for i, sid in enumerate(sids)]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    assert not errors
+    for sid in sids:
+        manager.pause(sid)  # the countdowns stop: the counts hold still
+        rows = manager.store.steps(sid)
+        assert [r.step for r in rows] == list(range(len(rows)))
+        assert sum(r.decision != "timed_out" for r in rows) == decided[sid]
+        info = manager.get(sid)
+        assert info.step_count == len(rows) and info.pending_step == len(rows)
+    assert any(r.decision == "timed_out" for sid in sids for r in manager.store.steps(sid))
