@@ -231,3 +231,21 @@ def test_review_page_draws_charts(page: Page, live_server: ServerThread) -> None
     expect(page.get_by_text("Export Parquet")).to_be_visible()
     ARTIFACTS.mkdir(exist_ok=True)
     page.screenshot(path=str(ARTIFACTS / "review-page.png"), full_page=True)
+
+
+def test_pause_resume_and_end_from_the_page(page: Page, live_server: ServerThread) -> None:
+    sid = new_session(live_server)
+    open_live(page, live_server, sid)
+    page.click("#pause")
+    expect(page.locator("#status")).to_have_text("paused")
+    expect(page.locator("#accept")).to_be_disabled()
+    expect(page.locator("#countdown-text")).to_contain_text("Paused")
+    page.click("#resume")
+    expect(page.locator("#status")).to_have_text("running")
+    expect(page.locator("#accept")).to_be_enabled()
+    page.once("dialog", lambda dialog: dialog.accept())
+    page.click("#end")
+    expect(page.locator("#status")).to_have_text("ended")
+    page.click("#notice a")
+    page.wait_for_url(re.compile(r"/review$"))
+    expect(page.locator("#review")).to_be_attached()
