@@ -10,7 +10,7 @@ from fastapi.templating import Jinja2Templates
 
 from app.config import Settings
 from app.live.clock import Clock
-from app.web import api, events, pages
+from app.web import api, docs, events, pages
 from app.web.errors import BodySizeLimit, install_error_handlers
 from app.web.lifespan import make_lifespan
 
@@ -20,7 +20,13 @@ ROOT = Path(__file__).resolve().parent.parent
 def create_app(settings: Settings | None = None, *, clock: Clock | None = None) -> FastAPI:
     """The SPARC Studio server; ``clock`` lets tests drive the countdowns by hand."""
     settings = settings or Settings()
-    app = FastAPI(title="SPARC Studio", version="0.1.0", lifespan=make_lifespan(settings, clock))
+    app = FastAPI(
+        title="SPARC Studio",
+        version="0.1.0",
+        docs_url=None,
+        redoc_url=None,
+        lifespan=make_lifespan(settings, clock),
+    )
     app.state.settings = settings
     app.state.templates = Jinja2Templates(directory=ROOT / "templates")  # autoescapes .html
     install_error_handlers(app)
@@ -28,6 +34,7 @@ def create_app(settings: Settings | None = None, *, clock: Clock | None = None) 
     app.include_router(api.router())
     app.include_router(events.router())
     app.include_router(pages.router())
+    app.include_router(docs.router())
     app.mount("/static", StaticFiles(directory=ROOT / "static"), name="static")
     return app
 

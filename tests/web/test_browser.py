@@ -249,3 +249,9 @@ def test_pause_resume_and_end_from_the_page(page: Page, live_server: ServerThrea
     page.click("#notice a")
     page.wait_for_url(re.compile(r"/review$"))
     expect(page.locator("#review")).to_be_attached()
+
+
+def test_api_docs_render_without_a_cdn(page: Page, live_server: ServerThread) -> None:
+    page.goto(f"{live_server.url}/docs")
+    expect(page.locator(".opblock").first).to_be_visible()
+    expect(page.get_by_text("/api/sessions/{session_id}/decisions").first).to_be_visible()
