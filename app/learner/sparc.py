@@ -146,9 +146,10 @@ class Ensemble:
             view.uniform_(-bound, bound, generator=generator)
 
     def logits(self, x: torch.Tensor) -> torch.Tensor:
-        """Every member's logits: ``x (K, B, 3)`` (or ``(1, B, 3)``, shared) to ``(K, B, 3)``."""
+        """Every member's logits: ``x (K, B, 3)``, or one shared input ``(3,)``, to ``(K, B, 3)``."""
         p = self.params
-        h = torch.relu(torch.baddbmm(p["b1"], x.expand(self.members, -1, -1), p["w1"]))
+        x = x.expand(self.members, 1, N_INPUTS) if x.dim() == 1 else x
+        h = torch.relu(torch.baddbmm(p["b1"], x, p["w1"]))
         return torch.baddbmm(p["b2"], h, p["w2"])
 
     def backward(self, x: torch.Tensor, onehot: torch.Tensor) -> None:
@@ -208,15 +209,20 @@ class SparcLearner:
         # numpy views of the same memory, for cheap writes of a few values (plumbing, not maths).
         self._offset_np, self._scale_np = self._offset.numpy(), self._scale.numpy()
         self._step = torch.zeros(())
-        self._cache: tuple[torch.Tensor, int] | None = None
+        self._cache: tuple[list[float], int] | None = None
 
     # -- propose ----------------------------------------------------------------------------
 
     def probabilities(self, obs: np.ndarray) -> torch.Tensor:
         """Each member's action probabilities for one observation: shape ``(members, 3)``."""
-        x = _as_input(obs)
         with torch.no_grad():
-            return torch.softmax(self.net.logits(self._normalised(x).view(1, 1, N_INPUTS)), dim=2)[:, 0]
+            return torch.softmax(self.net.logits(self._normalised(_as_input(obs))), dim=2)[:, 0]
+
+    def _mean_probabilities(self, x: torch.Tensor) -> list[float]:
+        with torch.no_grad():
+            total = torch.softmax(self.net.logits(self._normalised(x)), dim=2).sum(dim=0)
+        k = self.config.members
+        return [q / k for q in total.tolist()[0]]
 
     def propose(self, obs: np.ndarray) -> Proposal:
         """The winner of the members' mean probabilities; scores are ``2p - 1``, in [-1, 1].
@@ -225,14 +231,12 @@ class SparcLearner:
         the members disagree as well as when each of them is unsure.
         """
         x = _as_input(obs)
-        with torch.no_grad():
-            logits = self.net.logits(self._normalised(x).view(1, 1, N_INPUTS))
-            probs = torch.softmax(logits, dim=2).mean(dim=0).view(N_ACTIONS).tolist()
+        probs = self._mean_probabilities(x)
         action = max(range(N_ACTIONS), key=probs.__getitem__)
         ranked = sorted(probs, reverse=True)
         confidence = min(1.0, max(0.0, ranked[0] - ranked[1]))
         # learn() on the same observation then knows at once whether it is surprised.
-        self._cache = (x.clone(), action)
+        self._cache = (x.tolist(), action)
         return Proposal(action, tuple(2.0 * q - 1.0 for q in probs), confidence)
 
     # -- learn -------------------------------------------------------------------------------
@@ -244,10 +248,11 @@ class SparcLearner:
             raise ValueError(f"executed_action must be 0..{N_ACTIONS - 1}, got {executed_action!r}")
         x = _as_input(obs)
         cached = self._cache
-        if cached is not None and torch.equal(cached[0], x):
+        if cached is not None and cached[0] == x.tolist():
             predicted = cached[1]
         else:
-            predicted = int(self.probabilities(x.numpy()).mean(dim=0).argmax())
+            probs = self._mean_probabilities(x)
+            predicted = max(range(N_ACTIONS), key=probs.__getitem__)
         self._cache = None
         self._store(x, action)
         c = self.config
