@@ -6,7 +6,8 @@
 1. Commit cost: ``Store.append_step`` for each of ``--decisions`` steps of one live session
    (proposal id, times, counters and the cleared pending proposal: the web app's unit of work per
    decision), each its own durable transaction. The records are computed beforehand, so only the
-   storage is timed. Reported: median, p99, mean, max.
+   storage is timed. Reported: median, p99, mean, max; on SQLite also a bare ``sqlite3`` one-row
+   commit with the same pragmas, the floor that the fsync sets.
 2. Export: ``--export-steps`` steps (sessions of 1,000 steps, stored with ``append_steps``)
    written by ``write_export`` in each format: wall time and file size.
 3. ``--retrain``: the paper's "generic strategy from earlier children": supervised sessions on the
@@ -68,6 +69,25 @@ def bench_commits(store: Store, decisions: int) -> dict[str, float]:
         "mean": statistics.fmean(times),
         "max": max(times),
     }
+
+
+def bench_raw_sqlite(folder: Path, commits: int, synchronous: str) -> dict[str, float]:
+    """Milliseconds per one-row commit with the bare sqlite3 driver: the floor (the fsync)."""
+    import sqlite3
+
+    conn = sqlite3.connect(folder / "raw.db", isolation_level=None)
+    conn.execute("PRAGMA journal_mode = WAL")
+    conn.execute(f"PRAGMA synchronous = {synchronous}")
+    conn.execute("CREATE TABLE t (id INTEGER PRIMARY KEY, x REAL)")
+    times = []
+    for i in range(commits):
+        start = time.perf_counter()
+        conn.execute("BEGIN IMMEDIATE")
+        conn.execute("INSERT INTO t (x) VALUES (?)", (float(i),))
+        conn.execute("COMMIT")
+        times.append((time.perf_counter() - start) * 1000)
+    conn.close()
+    return {"median": statistics.median(times), "p99": _percentile(times, 0.99)}
 
 
 def bench_export(store: Store, steps: int, folder: Path) -> dict[str, tuple[float, int]]:
@@ -164,6 +184,12 @@ def main(argv: list[str] | None = None) -> None:
             f"commit per decision ({args.decisions} append_step): median {c['median']:.3f} ms, "
             f"p99 {c['p99']:.3f} ms, mean {c['mean']:.3f} ms, max {c['max']:.3f} ms"
         )
+        if db.is_sqlite:
+            raw = bench_raw_sqlite(Path(tmp), args.decisions, args.synchronous)
+            print(
+                f"bare sqlite3 one-row commit (the floor): median {raw['median']:.3f} ms, "
+                f"p99 {raw['p99']:.3f} ms"
+            )
         if not args.no_export:
             for fmt, (seconds, size) in bench_export(store, args.export_steps, Path(tmp)).items():
                 print(f"export {args.export_steps} steps as {fmt:7s}: {seconds:6.2f} s, {size / 1e6:7.2f} MB")
