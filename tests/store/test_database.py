@@ -116,3 +116,85 @@ def test_downgrade_to_base_and_up_again(database: Database) -> None:
         assert set(inspect(conn).get_table_names()) <= {"alembic_version"}
     database.upgrade()
     assert database.is_up_to_date()
+
+
+BATCH_REVISION = '''
+"""a batch operation that recreates the sessions table"""
+import sqlalchemy as sa
+from alembic import op
+
+revision = "0002_test_batch"
+down_revision = "0001"
+branch_labels = None
+depends_on = None
+
+
+def upgrade() -> None:
+    with op.batch_alter_table("sessions", recreate="always") as batch:
+        batch.add_column(sa.Column("note", sa.String(50), nullable=True))
+
+
+def downgrade() -> None:
+    with op.batch_alter_table("sessions", recreate="always") as batch:
+        batch.drop_column("note")
+'''
+
+
+def test_batch_migration_keeps_child_rows(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """SQLite batch ops copy, drop and rename a table: with foreign keys on, the drop would
+    cascade-delete every step. upgrade() turns them off outside the transaction, so nothing goes."""
+    import shutil
+
+    from app.store import SessionSpec, Store
+    from app.store import database as database_module
+    from tests.store.helpers import run_session
+
+    db = open_database(f"sqlite:///{tmp_path / 'b.db'}")
+    db.upgrade()
+    store = Store(db)
+    info, records = run_session(store, SessionSpec(name="kept", learner="random"), 12, live=False)
+    store.save_checkpoint(info.id, 0, b"x")
+
+    scripts = tmp_path / "migrations"
+    shutil.copytree(database_module.MIGRATIONS_DIR, scripts, ignore=shutil.ignore_patterns("__pycache__"))
+    (scripts / "versions" / "0002_test_batch.py").write_text(BATCH_REVISION)
+    monkeypatch.setattr(database_module, "MIGRATIONS_DIR", scripts)
+
+    db.upgrade()
+    assert db.current_revision() == "0002_test_batch"
+    assert store.step_records(info.id) == records
+    assert store.checkpoints(info.id) == [0]
+    with db.engine.connect() as conn:
+        assert conn.exec_driver_sql("PRAGMA foreign_keys").scalar() == 1
+        assert conn.exec_driver_sql("PRAGMA foreign_key_check").fetchall() == []
+        assert "note" in {c["name"] for c in inspect(conn).get_columns("sessions")}
+    db.dispose()
+
+
+def test_the_same_batch_with_foreign_keys_on_would_lose_the_steps(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """The control for the test above: it is the pragma that saves the steps."""
+    import shutil
+
+    from alembic import command
+
+    from app.store import SessionSpec, Store
+    from app.store import database as database_module
+    from tests.store.helpers import run_session
+
+    db = open_database(f"sqlite:///{tmp_path / 'b.db'}")
+    db.upgrade()
+    store = Store(db)
+    info, _ = run_session(store, SessionSpec(name="lost", learner="random"), 12, live=False)
+    scripts = tmp_path / "migrations"
+    shutil.copytree(database_module.MIGRATIONS_DIR, scripts, ignore=shutil.ignore_patterns("__pycache__"))
+    (scripts / "versions" / "0002_test_batch.py").write_text(BATCH_REVISION)
+    monkeypatch.setattr(database_module, "MIGRATIONS_DIR", scripts)
+    with db.writer.connect() as conn:  # foreign keys still on, as every connection has them
+        cfg = database_module.alembic_config()
+        cfg.attributes["connection"] = conn
+        command.upgrade(cfg, "head")
+        conn.commit()
+    assert store.steps(info.id) == []
+    db.dispose()
