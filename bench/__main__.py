@@ -4,8 +4,9 @@ Options (``make bench BENCH_ARGS="..."``):
 
 - ``--quick``: tiny sizes, a smoke run; it writes to a temporary folder unless ``--out`` is given,
   so it never replaces the measured figures.
-- ``--only workload|headless|live`` (repeatable): run only those sections; the others already in
-  the file are kept as they are.
+- ``--only workload|headless|live|storage|roundtrip`` (repeatable): run only those sections; the
+  others already in the file are kept as they are. ``storage`` and ``roundtrip`` are the storage and
+  web engineers' own benchmarks, run as they are and quoted.
 - ``--out FILE``: where the report goes (figures beside it, in ``img/``).
 - ``--jobs N``: worker processes for the independent runs; ``--no-profile``: skip pyinstrument.
 
@@ -18,6 +19,7 @@ from __future__ import annotations
 import argparse
 import os
 import re
+import subprocess
 import sys
 import tempfile
 import time
@@ -27,11 +29,18 @@ from pathlib import Path
 
 from bench.common import ROOT, Context, machine_info, table
 
-SECTIONS: tuple[str, ...] = ("workload", "headless", "live")
+SECTIONS: tuple[str, ...] = ("workload", "headless", "live", "storage", "roundtrip")
 TITLES = {
     "workload": "1. The supervisor's workload",
     "headless": "2. Headless speed",
     "live": "3. Live latency under load",
+    "storage": "4. Storage on its own (`bench/storage.py`)",
+    "roundtrip": "5. One scripted client's round trip (`bench/roundtrip.py`)",
+}
+#: Benchmarks of other parts of the tree, run as they are and quoted: (module, full args, quick args).
+EXTERNAL: dict[str, tuple[str, list[str], list[str]]] = {
+    "storage": ("bench.storage", [], ["--decisions", "50", "--export-steps", "2000"]),
+    "roundtrip": ("bench.roundtrip", [], ["--steps", "50"]),
 }
 DEFAULT_OUT = ROOT / "docs" / "benchmarks.md"
 
@@ -83,7 +92,23 @@ def _machine_section(ran: dict[str, tuple[str, float, float]]) -> str:
     return text
 
 
+def _external(name: str) -> Callable[[Context], str]:
+    module, full, quick = EXTERNAL[name]
+
+    def go(ctx: Context) -> str:
+        args = [sys.executable, "-m", module, *(quick if ctx.quick else full)]
+        proc = subprocess.run(args, cwd=ROOT, capture_output=True, text=True, timeout=1800)
+        if proc.returncode != 0:
+            raise RuntimeError(f"{module} exited with {proc.returncode}: {proc.stderr.strip()[-500:]}")
+        shown = " ".join([".venv/bin/python", *args[1:]])
+        return f"`{shown}`, its output as printed:\n\n```\n{proc.stdout.strip()}\n```"
+
+    return go
+
+
 def _runner(name: str) -> Callable[[Context], str]:
+    if name in EXTERNAL:
+        return _external(name)
     if name == "workload":
         from bench import workload
 

@@ -226,6 +226,20 @@ def simulate_cli(extra: Sequence[str] = ()) -> CliRun:
 # ---------------------------------------------------------------------------------------------
 
 
+def profile_cli(extra: Sequence[str], *, limit: int = 45) -> str:
+    """pyinstrument over a ``sparc simulate`` process (the main process: start-up, pool, outputs)."""
+    with tempfile.TemporaryDirectory(prefix="sparc-bench-") as tmp:
+        args = [sys.executable, "-m", "pyinstrument", "-r", "text", "--no-color", "--unicode"]
+        args += ["-m", "app", "simulate", "--out", tmp, "-q", *extra]
+        proc = subprocess.run(args, capture_output=True, text=True, cwd=ROOT)
+    lines = proc.stdout.splitlines()
+    start = next((i for i, ln in enumerate(lines) if ln.startswith("Program:")), None)
+    if proc.returncode != 0 or start is None:
+        return f"(pyinstrument failed: {proc.stderr.strip()[-300:]})"
+    tree = [ln for ln in lines[start + 1 :] if ln.strip() and not ln.startswith("To view")]
+    return "\n".join(tree[:limit])
+
+
 def available(names: Sequence[str]) -> tuple[list[str], dict[str, str]]:
     """The learners that can be built here, and why the others cannot."""
     from app.learner import make_learner
@@ -373,6 +387,15 @@ def run(ctx: Context) -> str:
     lines.append(table(("target", "measured", ""), rows, "lrl"))
 
     if ctx.profile:
+        lines.append("")
+        lines.append(
+            "pyinstrument over the start-up-only `sparc simulate` (the main process: imports, the "
+            "pool, the CSV and the two figures):"
+        )
+        lines.append("")
+        lines.append("```")
+        lines.append(profile_cli(["--seeds", "1", "--steps", "1", "--profile", "high", "--no-baseline"]))
+        lines.append("```")
         lines.append("")
         lines.append("pyinstrument over one session per learner (the top of the call tree):")
         for name in names:

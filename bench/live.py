@@ -129,6 +129,79 @@ class Server:
             self.proc.wait(timeout=5)
 
 
+QUIET_SERVER = """
+import uvicorn
+from app.config import Settings
+from app.store import open_database
+from app.web.server import uvicorn_config
+
+settings = Settings()
+db = open_database(settings.database_url)
+db.upgrade()
+db.dispose()
+uvicorn.Server(uvicorn_config(settings, log_level="warning")).run()
+"""
+"""``sparc serve`` as it is but for ``log_level="warning"`` (no access log line per request)."""
+
+
+def quiet_server_command() -> list[str]:
+    """The command of the no-access-log variant of the server."""
+    return [sys.executable, "-c", QUIET_SERVER]
+
+
+# -- py-spy over the server --------------------------------------------------------------------
+
+
+def py_spy() -> str | None:
+    """The py-spy executable of this venv (or on PATH), if installed."""
+    import shutil
+
+    local = Path(sys.executable).with_name("py-spy")
+    return str(local) if local.exists() else shutil.which("py-spy")
+
+
+def spy_start(pid: int, seconds: float, out: Path) -> subprocess.Popen[bytes] | None:
+    """Sample ``pid`` (all threads) for ``seconds`` into ``out`` (collapsed stacks), if py-spy is here."""
+    exe = py_spy()
+    if exe is None:
+        return None
+    args = [exe, "record", "-p", str(pid), "-d", str(max(1, round(seconds))), "-r", "250"]
+    args += ["-f", "raw", "-o", str(out), "--nonblocking"]
+    return subprocess.Popen(args, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+
+
+def spy_summary(path: Path, *, top: int = 22) -> str:
+    """Inclusive share of the server's own frames and the top self-time frames of a py-spy record."""
+    import collections
+    import re
+
+    inclusive: collections.Counter[str] = collections.Counter()
+    own: collections.Counter[str] = collections.Counter()
+    total = 0
+    for line in path.read_text().splitlines():
+        if not line.strip():
+            continue
+        stack, n_text = line.rsplit(" ", 1)
+        n = int(n_text)
+        frames = [re.sub(r":\d+\)$", ")", f) for f in stack.split(";")]
+        total += n
+        for f in set(frames):
+            inclusive[f] += n
+        own[frames[-1]] += n
+    if not total:
+        return "(no samples)"
+
+    def keep(frame: str) -> bool:
+        return "(app/" in frame or "do_commit" in frame or "h11_impl" in frame or "(logging/" in frame
+
+    lines = [f"{total} samples; inclusive share of the server's frames (and commits, HTTP, logging):"]
+    lines += [f"{v / total:6.1%}  {k}" for k, v in inclusive.most_common() if keep(k)][:top]
+    lines.append("")
+    lines.append("self time (where the samples were):")
+    lines += [f"{v / total:6.1%}  {k}" for k, v in own.most_common(12)]
+    return "\n".join(lines)
+
+
 # ---------------------------------------------------------------------------------------------
 # Scripted supervisors over HTTP
 # ---------------------------------------------------------------------------------------------
@@ -206,26 +279,99 @@ async def create_sessions(url: str, n: int, learner: str, *, seed: int = 0) -> l
         return list(await asyncio.gather(*(one(i) for i in range(n))))
 
 
-async def _decide(client: Any, live: Live, trace: Trace) -> None:
+class Connection:
+    """One keep-alive HTTP/1.1 connection for JSON requests, on asyncio streams.
+
+    The load generator's own cost must stay small beside the server's on a 2-core machine, and
+    ``httpx.AsyncClient`` spent about 2.5 ms of CPU per request here.
+    """
+
+    def __init__(self, url: str) -> None:
+        from urllib.parse import urlsplit
+
+        parts = urlsplit(url)
+        self.host, self.port = parts.hostname or "127.0.0.1", parts.port or 80
+        self._reader: asyncio.StreamReader | None = None
+        self._writer: asyncio.StreamWriter | None = None
+
+    async def request(self, method: str, path: str, body: Any = None) -> tuple[int, Any]:
+        """Send one request; ``(status, decoded JSON body)`` (text if it is not JSON)."""
+        if self._writer is None or self._writer.is_closing():
+            self._reader, self._writer = await asyncio.open_connection(self.host, self.port)
+        assert self._reader is not None
+        payload = b"" if body is None else json.dumps(body).encode()
+        head = (
+            f"{method} {path} HTTP/1.1\r\nHost: {self.host}:{self.port}\r\n"
+            f"Content-Type: application/json\r\nContent-Length: {len(payload)}\r\n\r\n"
+        )
+        self._writer.write(head.encode() + payload)
+        try:
+            status_line = await self._reader.readline()
+            if not status_line:
+                raise ConnectionError("the server closed the connection")
+            status = int(status_line.split()[1])
+            length, chunked, close = 0, False, False
+            while True:
+                line = await self._reader.readline()
+                if line in (b"\r\n", b""):
+                    break
+                key, _, value = line.partition(b":")
+                key = key.strip().lower()
+                if key == b"content-length":
+                    length = int(value)
+                elif key == b"transfer-encoding" and b"chunked" in value.lower():
+                    chunked = True
+                elif key == b"connection" and b"close" in value.lower():
+                    close = True
+            data = await (self._chunked() if chunked else self._reader.readexactly(length))
+        except BaseException:
+            self.close()
+            raise
+        if close:
+            self.close()
+        try:
+            return status, json.loads(data)
+        except ValueError:
+            return status, data.decode(errors="replace")
+
+    async def _chunked(self) -> bytes:
+        assert self._reader is not None
+        out = bytearray()
+        while True:
+            size = int((await self._reader.readline()).split(b";")[0], 16)
+            if size == 0:
+                await self._reader.readline()
+                return bytes(out)
+            out += await self._reader.readexactly(size)
+            await self._reader.readline()
+
+    def close(self) -> None:
+        """Close the socket (the next request opens a new one)."""
+        if self._writer is not None:
+            self._writer.close()
+        self._reader = self._writer = None
+
+
+async def _decide(conn: Connection, live: Live, trace: Trace) -> None:
     p = live.proposal
     body = {"proposal_id": p["proposal_id"], "action": rule(p["state"], live.child)}
     t0 = time.perf_counter()
     try:
-        r = await client.post(f"/api/sessions/{live.id}/decisions", json=body)
-    except Exception as exc:  # timeouts, refused connections: all errors of the run
+        status, data = await conn.request("POST", f"/api/sessions/{live.id}/decisions", body)
+    except Exception as exc:  # timeouts, refused or dropped connections: all errors of the run
         trace.error(f"{type(exc).__name__}: {exc}")
         await asyncio.sleep(0.05)
         return
     t1 = time.perf_counter()
-    if r.status_code != 200:
-        trace.error(f"HTTP {r.status_code}: {r.text[:200]}")
-        got = await client.get(f"/api/sessions/{live.id}/proposal")
-        if got.status_code == 200:
-            live.proposal = got.json()
+    if status != 200:
+        trace.error(f"HTTP {status}: {str(data)[:200]}")
+        got_status, got = await conn.request("GET", f"/api/sessions/{live.id}/proposal")
+        if got_status == 200:
+            live.proposal = got
         return
     trace.latencies_ms.append((t1 - t0) * 1000)
     trace.decisions += 1
-    nxt = r.json()["next_proposal"]
+    nxt = data["next_proposal"]
     trace.sent[nxt["proposal_id"]] = t0
     live.proposal = nxt
 
@@ -237,42 +383,51 @@ async def paced_load(
     trace = Trace()
     period = 1.0 / rate_hz
     rng = random.Random(seed)
-    async with _client(url, len(sessions) + 4) as client:
-        loop = asyncio.get_running_loop()
-        end = loop.time() + duration_s
+    conns = [Connection(url) for _ in sessions]
+    for conn, live in zip(conns, sessions, strict=True):  # connect before the clock starts
+        await conn.request("GET", f"/api/sessions/{live.id}")
+    loop = asyncio.get_running_loop()
+    end = loop.time() + duration_s
 
-        async def supervise(live: Live) -> None:
-            due = loop.time() + rng.uniform(0, period)
-            while True:
-                await asyncio.sleep(max(0.0, due - loop.time()))
-                if loop.time() >= end:
-                    return
-                await _decide(client, live, trace)
-                due += period
-                if due < loop.time():  # fell behind: keep the rate, drop the missed slots
-                    due = loop.time()
+    async def supervise(conn: Connection, live: Live) -> None:
+        due = loop.time() + rng.uniform(0, period)
+        while True:
+            await asyncio.sleep(max(0.0, due - loop.time()))
+            if loop.time() >= end:
+                return
+            await _decide(conn, live, trace)
+            due += period
+            if due < loop.time():  # fell behind: keep the rate, drop the missed slots
+                due = loop.time()
 
-        await asyncio.gather(*(supervise(s) for s in sessions))
+    try:
+        await asyncio.gather(*(supervise(c, s) for c, s in zip(conns, sessions, strict=True)))
+    finally:
+        for c in conns:
+            c.close()
     return trace
 
 
 async def closed_loop(url: str, sessions: list[Live], duration_s: float) -> tuple[Trace, float]:
     """Each session's client decides again as soon as its answer arrives; ``(trace, elapsed s)``."""
     trace = Trace()
-    async with _client(url, len(sessions) + 2) as client:
-        for live in sessions:  # open the connections before the clock starts
-            await _decide(client, live, Trace())
-        loop = asyncio.get_running_loop()
-        start = loop.time()
-        end = start + duration_s
+    conns = [Connection(url) for _ in sessions]
+    for conn, live in zip(conns, sessions, strict=True):  # connect before the clock starts
+        await _decide(conn, live, Trace())
+    loop = asyncio.get_running_loop()
+    start = loop.time()
+    end = start + duration_s
 
-        async def supervise(live: Live) -> None:
-            while loop.time() < end:
-                await _decide(client, live, trace)
+    async def supervise(conn: Connection, live: Live) -> None:
+        while loop.time() < end:
+            await _decide(conn, live, trace)
 
-        await asyncio.gather(*(supervise(s) for s in sessions))
-        elapsed = loop.time() - start
-    return trace, elapsed
+    try:
+        await asyncio.gather(*(supervise(c, s) for c, s in zip(conns, sessions, strict=True)))
+    finally:
+        for c in conns:
+            c.close()
+    return trace, loop.time() - start
 
 
 # -- SSE listeners, in a process of their own so that the load's event loop does not delay them --
@@ -357,19 +512,19 @@ class Listeners:
 
 @dataclass(slots=True)
 class Baseline:
-    """Decisions per second in this process, with the server's writes or with one commit."""
+    """Decisions per second in this process: one commit per decision, and with a second in line."""
 
     learner: str
     decisions: int
     rate: float
-    """With ``append_step`` and ``set_pending``, the two commits the live layer makes per decision."""
+    """With ``append_step``: the commit a decision waits for in the live layer."""
     latency: Summary
-    rate_one_commit: float
-    """With ``append_step`` only: one commit per decision."""
+    rate_two_commits: float
+    """With ``set_pending`` of the next proposal in line too (a second durable commit)."""
 
 
 def baseline(learner: str, decisions: int, folder: Path) -> Baseline:
-    """Propose, decide by the rule, commit the step, propose the next and commit it as pending."""
+    """Propose, decide by the rule, commit the step, propose the next (and commit it as pending)."""
     import torch
 
     from app.store import SessionSpec, Store, open_database, start_session
@@ -377,7 +532,7 @@ def baseline(learner: str, decisions: int, folder: Path) -> Baseline:
 
     torch.set_num_threads(1)
     results: dict[bool, tuple[float, list[float]]] = {}
-    for with_pending in (True, False):
+    for with_pending in (False, True):
         db = open_database(f"sqlite:///{folder / f'baseline-{learner}-{with_pending}.db'}")
         db.upgrade()
         store = Store(db)
@@ -413,8 +568,49 @@ def baseline(learner: str, decisions: int, folder: Path) -> Baseline:
             lat.append((time.perf_counter() - t0) * 1000)
         results[with_pending] = (decisions / (time.perf_counter() - start), lat)
         db.dispose()
-    rate, lat = results[True]
-    return Baseline(learner, decisions, rate, Summary.of(lat), results[False][0])
+    rate, lat = results[False]
+    return Baseline(learner, decisions, rate, Summary.of(lat), results[True][0])
+
+
+@dataclass(slots=True)
+class CommitFloor:
+    """What one durable SQLite commit costs on this disk, without SQLAlchemy or the schema."""
+
+    single: Summary
+    """ms per one-row transaction (WAL, ``synchronous=FULL``, ``BEGIN IMMEDIATE``)."""
+    batch: int
+    rows_per_s_batched: float
+    """Rows per second when ``batch`` rows share one transaction (a group commit)."""
+
+
+def commit_floor(folder: Path, n: int = 300, batch: int = 16) -> CommitFloor:
+    """Time raw ``sqlite3`` commits in ``folder``: one row each, then ``batch`` rows each."""
+    import sqlite3
+
+    path = folder / "commit-floor.db"
+    conn = sqlite3.connect(path, isolation_level=None)
+    try:
+        conn.execute("PRAGMA journal_mode=WAL")
+        conn.execute("PRAGMA synchronous=FULL")
+        conn.execute("CREATE TABLE t (id INTEGER PRIMARY KEY, payload TEXT)")
+        row = "x" * 300  # about a step row
+        times = []
+        for _ in range(n):
+            t0 = time.perf_counter()
+            conn.execute("BEGIN IMMEDIATE")
+            conn.execute("INSERT INTO t (payload) VALUES (?)", (row,))
+            conn.execute("COMMIT")
+            times.append((time.perf_counter() - t0) * 1000)
+        start = time.perf_counter()
+        groups = max(1, n // batch)
+        for _ in range(groups):
+            conn.execute("BEGIN IMMEDIATE")
+            conn.executemany("INSERT INTO t (payload) VALUES (?)", [(row,)] * batch)
+            conn.execute("COMMIT")
+        rate = groups * batch / (time.perf_counter() - start)
+    finally:
+        conn.close()
+    return CommitFloor(Summary.of(times), batch, rate)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -494,6 +690,8 @@ class Closed:
     latency: Summary
     errors: int
     server_cpu_s: float
+    client_cpu_s: float
+    variant: str = ""
 
     @property
     def rate(self) -> float:
@@ -501,15 +699,16 @@ class Closed:
         return self.decisions / self.elapsed_s
 
 
-def run_closed(server: Server, learner: str, clients: int, duration_s: float, *, seed: int) -> Closed:
+def run_closed(
+    server: Server, learner: str, clients: int, duration_s: float, *, seed: int, variant: str = ""
+) -> Closed:
     """``clients`` sessions, each decided again as soon as its answer arrives."""
     sessions = asyncio.run(create_sessions(server.url, clients, learner, seed=seed))
-    cpu0 = server.cpu_s()
+    cpu0, mine0 = server.cpu_s(), time.process_time()
     trace, elapsed = asyncio.run(closed_loop(server.url, sessions, duration_s))
-    cpu = server.cpu_s() - cpu0
-    return Closed(
-        learner, clients, trace.decisions, elapsed, Summary.of(trace.latencies_ms), trace.errors, cpu
-    )
+    cpu, mine = server.cpu_s() - cpu0, time.process_time() - mine0
+    lat = Summary.of(trace.latencies_ms)
+    return Closed(learner, clients, trace.decisions, elapsed, lat, trace.errors, cpu, mine, variant)
 
 
 def _warm_up(server: Server, learners: Sequence[str]) -> None:
@@ -517,9 +716,10 @@ def _warm_up(server: Server, learners: Sequence[str]) -> None:
     async def go() -> None:
         for name in learners:
             sessions = await create_sessions(server.url, 1, name, seed=999)
-            async with _client(server.url, 2) as client:
-                for _ in range(20):
-                    await _decide(client, sessions[0], Trace())
+            conn = Connection(server.url)
+            for _ in range(20):
+                await _decide(conn, sessions[0], Trace())
+            conn.close()
 
     asyncio.run(go())
 
@@ -567,23 +767,46 @@ def run(ctx: Context) -> str:
             for name in learners:
                 for c in clients_plan:
                     closed.append(run_closed(server, name, c, closed_s, seed=1000 + c))
+            if ctx.profile and py_spy() is not None:
+                out = folder / "spy.txt"
+                spy = spy_start(server.pid, closed_s, out)
+                run_closed(server, "paper", clients_plan[-1], closed_s + 0.5, seed=7)
+                if spy is not None and spy.wait(timeout=60) == 0 and out.exists():
+                    profiles["server"] = spy_summary(out)
+        # A candidate fix, measured: the same server without uvicorn's access log.
+        sub = folder / "closed-quiet"
+        sub.mkdir()
+        with Server(sub, command=quiet_server_command()) as server:
+            _warm_up(server, ["paper"])
+            for c in clients_plan[:2]:
+                quiet = run_closed(server, "paper", c, closed_s, seed=1000 + c, variant="no access log")
+                closed.append(quiet)
         for name in learners:
             bases.append(baseline(name, base_n, folder))
+        floor = commit_floor(folder, n=60 if ctx.quick else 400)
         if ctx.profile:
-            profiles["paper"] = profile_text(lambda: baseline("paper", base_n // 2, folder), limit=40)
-    return report(ctx, paced, closed, bases, profiles)
+            profiles["baseline"] = profile_text(lambda: baseline("paper", base_n // 2, folder), limit=40)
+    return report(ctx, paced, closed, bases, floor, profiles)
 
 
 def report(
-    ctx: Context, paced: list[Paced], closed: list[Closed], bases: list[Baseline], profiles: dict[str, str]
+    ctx: Context,
+    paced: list[Paced],
+    closed: list[Closed],
+    bases: list[Baseline],
+    floor: CommitFloor,
+    profiles: dict[str, str],
 ) -> str:
     """The live section (Markdown), its figures written."""
     lines: list[str] = []
     lines.append(
         "`sparc serve` as a subprocess (`SPARC_DATABASE_URL` a fresh SQLite file in a temporary folder, "
         "WAL, `synchronous=FULL`; a free loopback port), one server per scenario. The load comes from "
-        "this process (asyncio, `httpx.AsyncClient`, one keep-alive connection per session); the SSE "
-        "clients run in a process of their own. Sessions have no countdown (`countdown_s: null`), "
+        "this process: asyncio, one keep-alive HTTP/1.1 connection per session (`bench.live.Connection`, "
+        "a minimal client: with `httpx.AsyncClient` an earlier run of this benchmark spent 2.5 ms of "
+        "client CPU per decision, as much as half the server's, on a 2-core machine; the *client CPU* "
+        "column shows what the load itself costs); the SSE clients (`httpx`) run in a process of "
+        "their own. Sessions have no countdown (`countdown_s: null`), "
         "children drawn from the three profiles, and are decided by the paper's rule with the child's "
         "thresholds. Before the figures, each server runs one warm-up session per learner. "
         "*Round trip*: `POST /decisions` sent to its response read. *SSE delivery*: the decision sent "
@@ -671,13 +894,14 @@ def report(
         b = base_by.get(c.learner)
         rows.append(
             (
-                f"`{c.learner}`",
+                f"`{c.learner}`" + (f", {c.variant}" if c.variant else ""),
                 str(c.clients),
                 fmt(c.rate, 0),
                 f"{c.latency.median:.1f}",
                 f"{c.latency.p99:.1f}",
                 str(c.errors),
                 f"{c.server_cpu_s / max(1, c.decisions) * 1000:.2f}",
+                f"{c.client_cpu_s / max(1, c.decisions) * 1000:.2f}",
                 f"{b.rate / c.rate:.1f}×" if b else "n/a",
             )
         )
@@ -691,6 +915,7 @@ def report(
                 "p99",
                 "errors",
                 "server CPU ms per decision",
+                "client CPU ms per decision",
                 "in-process ÷ HTTP",
             ),
             rows,
@@ -699,8 +924,10 @@ def report(
     lines.append("")
     lines.append(
         "The in-process baseline: the same decisions (propose, the rule, `Interaction.decide`, "
-        "`Store.append_step`, the next proposal and `Store.set_pending`: the two commits the live "
-        "layer makes per decision) on a SQLite file with the store's durable settings, one session:"
+        "`Store.append_step`, the next proposal) on a SQLite file with the store's durable "
+        "settings, one session. The live layer commits the step before it answers and writes the "
+        "next pending proposal (`Store.set_pending`) from a writer thread off the request path; the "
+        "last column puts that second commit in line:"
     )
     lines.append("")
     rows = [
@@ -710,7 +937,7 @@ def report(
             fmt(b.rate, 0),
             f"{b.latency.median:.2f}",
             f"{b.latency.p99:.2f}",
-            fmt(b.rate_one_commit, 0),
+            fmt(b.rate_two_commits, 0),
         )
         for b in bases
     ]
@@ -722,10 +949,20 @@ def report(
                 "decisions/s",
                 "median (ms)",
                 "p99 (ms)",
-                "decisions/s, one commit (no set_pending)",
+                "decisions/s, with set_pending in line",
             ),
             rows,
         )
+    )
+    lines.append("")
+    f = floor.single
+    lines.append(
+        "The durability floor on this disk, in the same folder: raw `sqlite3`, WAL, `synchronous=FULL`, "
+        f"`BEGIN IMMEDIATE`, one 300-byte row per transaction: median {f.median:.2f} ms, p99 "
+        f"{f.p99:.2f} ms per commit ({1000 / f.median:,.0f} commits/s at the median); "
+        f"{floor.batch} rows per transaction: {floor.rows_per_s_batched:,.0f} rows/s. "
+        "One writer with one durable commit per decision cannot go faster than the first figure; "
+        "with two, half of it."
     )
     lines.append("")
     lines.append(f"![closed loop](img/{figure_closed(closed, bases, ctx).name})")
@@ -765,7 +1002,7 @@ def report(
             )
         )
     if closed:
-        best = max(closed, key=lambda c: c.rate)
+        best = max((c for c in closed if not c.variant), key=lambda c: c.rate)
         rows.append(
             (
                 "closed loop ≥ 1,000 decisions/s",
@@ -775,14 +1012,23 @@ def report(
         )
     lines.append(table(("target", "measured", ""), rows, "lrl"))
 
-    if profiles:
-        for name, text in profiles.items():
-            lines.append("")
-            lines.append(f"pyinstrument over the in-process baseline (`{name}`):")
-            lines.append("")
-            lines.append("```")
-            lines.append(text)
-            lines.append("```")
+    if "server" in profiles:
+        lines.append("")
+        lines.append(
+            "py-spy over the server (all threads, 250 Hz) during a closed loop of the `paper` learner "
+            f"with {max(c.clients for c in closed)} clients:"
+        )
+        lines.append("")
+        lines.append("```")
+        lines.append(profiles["server"])
+        lines.append("```")
+    if "baseline" in profiles:
+        lines.append("")
+        lines.append("pyinstrument over the in-process baseline (`paper`):")
+        lines.append("")
+        lines.append("```")
+        lines.append(profiles["baseline"])
+        lines.append("```")
     return "\n".join(lines)
 
 
@@ -831,6 +1077,7 @@ def figure_closed(closed: list[Closed], bases: list[Baseline], ctx: Context) -> 
     """Closed-loop decisions/s per learner and client count, beside the in-process baseline."""
     plt = _plt()
     fig, ax = plt.subplots(figsize=(7, 4))
+    closed = [c for c in closed if not c.variant]
     learners = list(dict.fromkeys(c.learner for c in closed))
     counts = sorted({c.clients for c in closed})
     width = 0.8 / (len(counts) + 1)

@@ -50,12 +50,15 @@ class Task:
     """Imperfect supervisor: probability of missing the countdown (the proposal runs)."""
     pretrain_steps: int = 0
     """Supervised steps on each child of ``PRETRAIN_ON`` before this session (same learner)."""
+    forget_replay: bool = False
+    """After pretraining, empty the learner's replay of past decisions (if it has one): the new
+    child starts from the pretrained weights only."""
 
     @property
     def kind(self) -> str:
-        """``perfect``, ``imperfect`` or ``pretrained``: which experiment the run belongs to."""
+        """``perfect``, ``imperfect``, ``pretrained`` or ``pretrained-weights``: the run's experiment."""
         if self.pretrain_steps:
-            return "pretrained"
+            return "pretrained-weights" if self.forget_replay else "pretrained"
         return "imperfect" if (self.wrong_p or self.miss_p) else "perfect"
 
 
@@ -95,6 +98,8 @@ def run_task(task: Task) -> Outcome:
         teacher = ScriptedSupervisor(p.motivation_threshold, p.engagement_threshold)
         for _ in range(task.pretrain_steps):
             earlier.step(teacher)
+    if task.pretrain_steps and task.forget_replay:
+        forget_replay(learner)
 
     profile = get_profile(task.profile)
     env = ChildEnv(profile)
@@ -133,6 +138,24 @@ def run_task(task: Task) -> Outcome:
             "scripted_end": float(obs[0]),
         }
     return Outcome(task, intervened, wrong, perf, auto)
+
+
+def forget_replay(learner: Any) -> bool:
+    """Empty a learner's stored past decisions, keeping its weights; whether it had any."""
+    state = learner.state_dict()
+    replay = state.get("replay")
+    if not isinstance(replay, dict) or "obs" not in replay or "actions" not in replay:
+        return False
+    state["replay"] = {"obs": replay["obs"][:0], "actions": replay["actions"][:0]}
+    learner.load_state_dict(state)
+    return True
+
+
+def _can_forget(learner: Any) -> bool:
+    try:
+        return forget_replay(learner)
+    except (KeyError, TypeError, ValueError, RuntimeError):  # a state layout this bench does not know
+        return False
 
 
 # -- the experiments -----------------------------------------------------------------------------
@@ -186,6 +209,8 @@ def measure(
     miss_p: float = 0.1,
 ) -> Results:
     """Run every experiment of the workload benchmark."""
+    from app.learner import make_learner
+
     names, skipped = available(learners)
     learning = [n for n in names if n != "random"]
     tasks = [Task(p, n, s, steps, auto_steps) for p in profiles for n in names for s in range(seeds)]
@@ -194,6 +219,12 @@ def measure(
     ]
     if "low" in profiles:
         tasks += [Task("low", n, s, steps, pretrain_steps=steps) for n in learning for s in range(seeds)]
+        replaying = [n for n in learning if _can_forget(make_learner(n, seed=0))]
+        tasks += [
+            Task("low", n, s, steps, pretrain_steps=steps, forget_replay=True)
+            for n in replaying
+            for s in range(seeds)
+        ]
     # The longest runs first, so that no worker is left with a long one at the end.
     order = sorted(range(len(tasks)), key=lambda i: -(tasks[i].pretrain_steps * 2 + tasks[i].auto_steps))
     by_index = dict(zip(order, pool_map(run_task, [tasks[i] for i in order], jobs=jobs), strict=True))
@@ -281,8 +312,11 @@ def summary(results: Results) -> dict[str, Any]:
     for n in results.learners:
         pre = results.runs("pretrained", "low", n)
         scratch = results.runs("perfect", "low", n)
+        weights = results.runs("pretrained-weights", "low", n)
         if pre and scratch:
             out["pretrained"][n] = {"scratch": _rates(scratch), "pretrained": _rates(pre)}
+            if weights:
+                out["pretrained"][n]["weights only"] = _rates(weights)
     return out
 
 
@@ -381,37 +415,33 @@ def report(results: Results, ctx: Context) -> str:
             f"Each seed's learner is first supervised for {r.steps} steps on a `high` child, then "
             f"{r.steps} on an `asymmetric` one (other env seeds), and carries on, weights, optimiser and "
             "data as they are, with a new `low` child (the same env seed as the from-scratch run), "
-            "so it must unlearn that 0.6 is enough motivation and engagement. Interventions in the "
-            f"new child's first 100 steps (mean ± sd over {r.seeds} seeds):"
+            "so it must unlearn that 0.6 is enough motivation and engagement. For a learner that "
+            "keeps its past decisions (`sparc`), a third start keeps the pretrained weights but "
+            f"empties that replay. Mean ± sd over {r.seeds} seeds:"
         )
         lines.append("")
         rows = []
+        labels = {
+            "scratch": "from scratch",
+            "pretrained": "pretrained (as it is)",
+            "weights only": "pretrained, replay emptied (weights only)",
+        }
         for n, g in s["pretrained"].items():
-            sc, pr = g["scratch"], g["pretrained"]
-            rows.append(
-                (
-                    n,
-                    f"{sc['first_100_count']:.1f} ± {sc['first_100_sd']:.1f}",
-                    f"{pr['first_100_count']:.1f} ± {pr['first_100_sd']:.1f}",
-                    f"{sc['total']:.1f}",
-                    f"{pr['total']:.1f}",
-                    pct(sc["last_200"], 2),
-                    pct(pr["last_200"], 2),
+            for key, label in labels.items():
+                if key not in g:
+                    continue
+                x = g[key]
+                rows.append(
+                    (
+                        n,
+                        label,
+                        f"{x['first_100_count']:.1f} ± {x['first_100_sd']:.1f}",
+                        f"{x['total']:.1f} ± {x['total_sd']:.1f}",
+                        pct(x["last_200"], 2),
+                    )
                 )
-            )
         lines.append(
-            table(
-                (
-                    "learner",
-                    "first 100, scratch",
-                    "first 100, pretrained",
-                    "total, scratch",
-                    "total, pretrained",
-                    "last 200, scratch",
-                    "last 200, pretrained",
-                ),
-                rows,
-            )
+            table(("learner", "start", "interventions, first 100", "total", "rate, last 200"), rows, "llrrr")
         )
         lines.append("")
         lines.append(f"![pretrained vs scratch](img/{figure_pretrained(r, ctx).name})")
@@ -558,12 +588,16 @@ def figure_pretrained(results: Results, ctx: Context):
     plt = _plt()
     fig, ax = plt.subplots(figsize=(6.5, 4))
     for n in results.learners:
-        for kind, style in (("perfect", "-"), ("pretrained", "--")):
+        for kind, style, what in (
+            ("perfect", "-", "from scratch"),
+            ("pretrained", "--", "pretrained on high + asymmetric"),
+            ("pretrained-weights", ":", "pretrained, replay emptied"),
+        ):
             runs = results.runs(kind, "low", n)
             if not runs:
                 continue
             c = np.cumsum(np.stack([o.intervened for o in runs]), axis=1).mean(axis=0)[:300]
-            label = f"{n}, {'from scratch' if kind == 'perfect' else 'pretrained on high + asymmetric'}"
+            label = f"{n}, {what}"
             ax.plot(np.arange(1, c.size + 1), c, style, color=COLOURS.get(n), label=label)
     ax.set_xlabel("step with the new low child")
     ax.set_ylabel("cumulative interventions (mean of seeds)")

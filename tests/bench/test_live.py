@@ -19,7 +19,7 @@ def test_baseline_commits_every_decision(tmp_path) -> None:
     b = baseline("paper", 8, tmp_path)
     assert b.decisions == 8
     assert b.latency.n == 8
-    assert b.rate > 0 and b.rate_one_commit > 0
+    assert b.rate > 0 and b.rate_two_commits > 0
 
 
 @pytest.mark.slow
