@@ -12,10 +12,18 @@ import os
 from alembic import context
 
 from app.store.database import DEFAULT_URL, open_database
-from app.store.models import Base
+from app.store.models import Base, UTCDateTime
 
 config = context.config
 target_metadata = Base.metadata
+
+
+def _render_item(type_: str, obj: object, autogen_context: object) -> str | bool:
+    # New revisions spell the storage type out instead of importing app.store.models, so that a
+    # migration keeps meaning what it meant when the models move on.
+    if type_ == "type" and isinstance(obj, UTCDateTime):
+        return "sa.DateTime(timezone=True)"
+    return False
 
 
 def _configure(connection) -> None:  # type: ignore[no-untyped-def]
@@ -25,6 +33,7 @@ def _configure(connection) -> None:  # type: ignore[no-untyped-def]
         render_as_batch=True,  # SQLite cannot ALTER most things: recreate the table instead
         compare_type=True,
         compare_server_default=True,
+        render_item=_render_item,
     )
 
 
