@@ -58,6 +58,12 @@ class SparcConfig:
     batch_size: int = 128
     """Samples per member per update: the newest decision plus draws from all past ones
     (all of them while there are fewer)."""
+    recent_share: float = 0.5
+    """Share of each minibatch drawn from the last ``recent_window`` decisions, the rest from all
+    of them. Where the supervisor now wants something else than before (a new child, a change
+    of mind), the recent decisions outvote the old ones instead of being drowned by them."""
+    recent_window: int = 200
+    """How many of the last decisions count as recent."""
     updates_per_step: int = 1
     update_every: int = 2
     """Take the ``updates_per_step`` updates only every ``update_every`` decisions (surprises
@@ -81,7 +87,7 @@ class SparcConfig:
     """Adam's denominator floor."""
 
     def __post_init__(self) -> None:
-        for name in ("hidden", "members", "batch_size", "updates_per_step", "update_every"):
+        for name in ("hidden", "members", "batch_size", "updates_per_step", "update_every", "recent_window"):
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, int) or value <= 0:
                 raise ValueError(f"{name} must be a positive integer, got {value!r}")
@@ -97,6 +103,10 @@ class SparcConfig:
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, int | float) or not value > 0:
                 raise ValueError(f"{name} must be a positive number, got {value!r}")
+        if isinstance(self.recent_share, bool) or not isinstance(self.recent_share, int | float):
+            raise ValueError(f"recent_share must be a number in [0, 1], got {self.recent_share!r}")
+        if not 0.0 <= self.recent_share <= 1.0:
+            raise ValueError(f"recent_share must be a number in [0, 1], got {self.recent_share!r}")
         for name in ("beta1", "beta2"):
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, int | float) or not 0.0 <= value < 1.0:
@@ -200,6 +210,7 @@ class SparcLearner:
         self._grow(256)
         self._eye = torch.eye(N_ACTIONS)
         # Running input statistics (Welford), as python floats: three values are cheaper there.
+        self._seen = 0
         self._mean = [0.0] * N_INPUTS
         self._m2 = [0.0] * N_INPUTS
         # x -> (x - mean) / std as one addcmul over a replay row: offset + row * scale (the
@@ -209,6 +220,12 @@ class SparcLearner:
         # numpy views of the same memory, for cheap writes of a few values (plumbing, not maths).
         self._offset_np, self._scale_np = self._offset.numpy(), self._scale.numpy()
         self._step = torch.zeros(())
+        # Minibatch column j draws uniformly from [low[j], low[j] + span[j]): column 0 is the
+        # newest decision, the next ones the recent window, the rest every past decision.
+        self._low = torch.zeros(c.batch_size, dtype=torch.float64)
+        self._span = torch.zeros(c.batch_size, dtype=torch.float64)
+        self._low_np, self._span_np = self._low.numpy(), self._span.numpy()
+        self._recent_columns = round((c.batch_size - 1) * c.recent_share)
         self._cache: tuple[list[float], int] | None = None
 
     # -- propose ----------------------------------------------------------------------------
@@ -280,14 +297,15 @@ class SparcLearner:
         row[N_INPUTS + action] = 1.0
         self.decisions = n + 1
         if self.config.normalise:
+            self._seen += 1
             for i, value in enumerate(values):
                 delta = value - self._mean[i]
-                self._mean[i] += delta / self.decisions
+                self._mean[i] += delta / self._seen
                 self._m2[i] += delta * (value - self._mean[i])
             self._refresh_inputs()
 
     def _refresh_inputs(self) -> None:
-        floor, n = self.config.std_floor, self.decisions
+        floor, n = self.config.std_floor, self._seen
         for i in range(N_INPUTS):
             scale = 1.0 / max(floor, math.sqrt(self._m2[i] / n))
             self._scale_np[i] = scale
@@ -301,13 +319,18 @@ class SparcLearner:
         return torch.addcmul(self._offset[:width], x, self._scale[:width])
 
     def _minibatch(self) -> tuple[torch.Tensor, torch.Tensor]:
-        """Per member: the newest decision plus ``batch_size - 1`` uniform draws (all, while few)."""
+        """Per member: the newest decision, draws from the recent ones and from all (all, while few)."""
         n, k, b = self.decisions, self.config.members, self.config.batch_size
         if n <= b:
             rows = self._replay[:n].expand(k, n, -1)
         else:
-            index = torch.randint(0, n - 1, (k, b), generator=self._generator)
-            index[:, 0] = n - 1
+            r = self._recent_columns
+            recent_low = max(0, n - 1 - self.config.recent_window)
+            self._low_np[0], self._span_np[0] = n - 1, 0.0
+            self._low_np[1 : r + 1], self._span_np[1 : r + 1] = recent_low, n - 1 - recent_low
+            self._low_np[r + 1 :], self._span_np[r + 1 :] = 0.0, n - 1
+            u = torch.rand((k, b), generator=self._generator, dtype=torch.float64)
+            index = torch.addcmul(self._low, u, self._span).long()  # floor: values are >= 0
             rows = torch.index_select(self._replay, 0, index.view(-1)).view(k, b, -1)
         rows = self._normalised(rows)
         return rows[..., :N_INPUTS], rows[..., N_INPUTS:]
@@ -352,7 +375,7 @@ class SparcLearner:
                 "obs": self._replay[:n, :N_INPUTS].clone(),
                 "actions": self._replay[:n, N_INPUTS:].argmax(dim=1),
             },
-            "inputs": {"mean": list(self._mean), "m2": list(self._m2)},
+            "inputs": {"count": self._seen, "mean": list(self._mean), "m2": list(self._m2)},
             "surprises": self.surprises,
             "generator": self._generator.get_state(),
         }
@@ -374,9 +397,11 @@ class SparcLearner:
         self._replay[:n, :N_INPUTS] = obs
         self._replay[:n, N_INPUTS:] = self._eye[actions.long()]
         self.decisions = n
+        # The input statistics are those of every decision seen, kept even if the replay was cut.
+        self._seen = int(state["inputs"]["count"])
         self._mean = [float(v) for v in state["inputs"]["mean"]]
         self._m2 = [float(v) for v in state["inputs"]["m2"]]
-        if self.config.normalise and n:
+        if self.config.normalise and self._seen:
             self._refresh_inputs()
         self.surprises = int(state["surprises"])
         self._generator.set_state(state["generator"])

@@ -152,3 +152,25 @@ def test_bad_input_is_refused() -> None:
         learner.propose(np.zeros(2, dtype=np.float32))
     with pytest.raises(ValueError, match="executed_action"):
         learner.learn(np.zeros(3, dtype=np.float32), 3)
+
+
+def test_a_cut_replay_keeps_the_input_statistics_and_learning_goes_on() -> None:
+    learner = make_learner("sparc", seed=0)
+    proposals(learner, stream(300))
+    state = learner.state_dict()
+    state["replay"] = {"obs": state["replay"]["obs"][:0], "actions": state["replay"]["actions"][:0]}
+    restored = make_learner("sparc")
+    restored.load_state_dict(state)
+    assert restored.state_dict()["inputs"] == learner.state_dict()["inputs"]
+    made = proposals(restored, stream(200, seed=4))
+    assert sum(p.action != a for p, (_o, a) in zip(made[-100:], stream(200, seed=4)[-100:], strict=True)) <= 8
+
+
+def test_recent_decisions_outvote_old_ones_when_the_supervisor_changes_its_mind() -> None:
+    learner = make_learner("sparc", seed=0)
+    pairs = stream(800, seed=5)
+    proposals(learner, pairs[:400])
+    flipped = [(obs, {0: 1, 1: 0, 2: 2}[a]) for obs, a in pairs[400:]]  # waving and encouragement swap
+    made = proposals(learner, flipped)
+    late = sum(p.action != a for p, (_o, a) in zip(made[-100:], flipped[-100:], strict=True))
+    assert late <= 10
