@@ -145,6 +145,33 @@ class Interaction:
         """The proposal awaiting a decision, if any."""
         return self._pending
 
+    # -- save and restore (a cache; the decision log stays the truth) --------------------------
+
+    def snapshot(self) -> dict[str, Any]:
+        """The whole interaction between two steps: step, observation, env and learner state.
+
+        Needs an env with ``get_state()`` (``ChildEnv`` has one) and no pending proposal
+        (proposing may advance the learner's RNG).
+        """
+        if self._pending is not None:
+            raise RuntimeError("cannot snapshot an interaction with a pending proposal")
+        if not hasattr(self.env, "get_state"):
+            raise TypeError(f"{type(self.env).__name__} cannot save its state (no get_state())")
+        return {
+            "step": self.step_index,
+            "obs": [float(v) for v in np.asarray(self.observation, dtype=np.float64)],
+            "env": self.env.get_state(),
+            "learner": self.learner.state_dict(),
+        }
+
+    def restore(self, snapshot: dict[str, Any]) -> None:
+        """Continue from what :meth:`snapshot` returned, bit for bit."""
+        self.env.set_state(snapshot["env"])
+        self.learner.load_state_dict(snapshot["learner"])
+        self._obs = np.asarray(snapshot["obs"], dtype=np.float32)
+        self.step_index = int(snapshot["step"])
+        self._pending = None
+
     # -- the step ----------------------------------------------------------------------------
 
     def propose(self) -> Proposal:

@@ -214,3 +214,26 @@ def test_an_interaction_can_carry_on_autonomously():
     assert all(r.executed_action == 1 for r in autonomous)
     with pytest.raises(ValueError, match="unknown condition"):
         inter.set_condition("free")  # type: ignore[arg-type]
+
+
+def test_snapshot_and_restore_continue_bit_for_bit():
+    import pickle
+
+    sup = ScriptedSupervisor()
+    a = Interaction(ChildEnv("low"), make_learner("paper", seed=1))
+    a.reset(seed=1)
+    for _ in range(50):
+        a.step(sup)
+    saved = pickle.loads(pickle.dumps(a.snapshot()))
+    rest = [a.step(sup) for _ in range(50)]
+    b = Interaction(ChildEnv("low"), make_learner("paper", seed=77))
+    b.reset(seed=77)
+    b.restore(saved)
+    assert [b.step(sup) for _ in range(50)] == rest
+    b.propose()
+    with pytest.raises(RuntimeError, match="pending proposal"):
+        b.snapshot()
+    with pytest.raises(TypeError, match="cannot save its state"):
+        tiny = Interaction(TinyEnv(), make_learner("random"))
+        tiny.reset(seed=0)
+        tiny.snapshot()

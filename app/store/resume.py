@@ -17,8 +17,6 @@ from __future__ import annotations
 import contextlib
 from typing import Any
 
-import numpy as np
-
 from app.engine import Interaction
 from app.learner import make_learner
 from app.sim.child import ChildEnv, ChildProfile
@@ -94,22 +92,14 @@ def save_checkpoint(store: Store, session_id: str, interaction: Interaction) -> 
     env = interaction.env
     if interaction.pending is not None or not hasattr(env, "get_state") or interaction.step_index == 0:
         return None
-    payload = {
-        "step": interaction.step_index,
-        "env": env.get_state(),
-        "learner": interaction.learner.state_dict(),
-        "obs": [float(v) for v in np.asarray(interaction.observation, dtype=np.float64)],
-    }
+    payload = interaction.snapshot()
     store.save_checkpoint(session_id, interaction.step_index, dumps(payload))
     return interaction.step_index
 
 
 def _from_checkpoint(info: SessionInfo, payload: dict[str, Any]) -> Interaction:
     interaction = build_interaction(info.spec, payload["learner"])
-    interaction.env.set_state(payload["env"])
-    interaction.step_index = int(payload["step"])
-    # The engine has no public "restore": set the observation the next proposal is made on.
-    interaction._obs = np.asarray(payload["obs"], dtype=np.float32)
+    interaction.restore(payload)
     return interaction
 
 
