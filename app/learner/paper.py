@@ -40,10 +40,13 @@ class PaperConfig:
 
     hidden: int = 9
     """Hidden nodes (the paper: nine)."""
-    learning_rate: float = 0.03
-    """SGD step size for the one update per decision. The paper gives none. Larger steps make the
-    net chase the last label (0.2 and more intervene more often than random proposals), smaller
-    ones learn too little in a 1000-step session; 0.03 was the best of 0.01-0.5 in our runs."""
+    learning_rate: float = 0.05
+    """SGD step size for the one update per decision. The paper gives none. Much larger steps
+    make the net chase the last label, smaller ones learn too little in a 1000-step session;
+    0.05-0.1 were the best of 0.01-0.5 in our runs (``docs/learners.md``)."""
+    centre_inputs: bool = True
+    """Map the inputs from [0, 1] to [-1, 1] (2x - 1) before the network. The paper does not say;
+    zero-centred inputs suit tanh units and halve the late intervention rate here."""
     init_scale: float = 1.0
     """Weights and biases start uniform in ``±init_scale / sqrt(fan_in)`` (PyTorch's default
     ``nn.Linear`` range when 1.0), drawn from the learner's own generator."""
@@ -108,7 +111,7 @@ class PaperLearner:
 
     def outputs(self, obs: np.ndarray) -> torch.Tensor:
         """The MLP's three outputs for one observation."""
-        x = _as_input(obs).clone()
+        x = self._input(obs)
         with torch.no_grad():
             h, y = self._forward(x)
         # learn() on the same observation reuses this pass (the engine proposes, then learns).
@@ -121,9 +124,13 @@ class PaperLearner:
 
     # -- learn -------------------------------------------------------------------------------
 
+    def _input(self, obs: np.ndarray) -> torch.Tensor:
+        x = _as_input(obs)
+        return x.mul(2.0).sub_(1.0) if self.config.centre_inputs else x.clone()
+
     def learn(self, obs: np.ndarray, executed_action: int) -> None:
         """One SGD step on MSE to the paper's targets (+1 executed, -1 others)."""
-        x = _as_input(obs)
+        x = self._input(obs)
         t = self._targets[int(executed_action)]
         # The factor 2/3 of d/dy mean((y - t)^2) over the three outputs is folded into the step.
         step = -float(self.config.learning_rate) * 2.0 / N_ACTIONS

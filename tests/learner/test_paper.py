@@ -37,7 +37,7 @@ def test_the_hand_written_step_is_sgd_on_mse() -> None:
         learner.propose(obs)  # the cached forward pass must give the same step
         learner.learn(obs, action)
         optimiser.zero_grad()
-        outputs = reference(torch.from_numpy(obs))
+        outputs = reference(torch.from_numpy(obs * 2 - 1))  # inputs centred to [-1, 1]
         loss = torch.nn.functional.mse_loss(outputs, torch.from_numpy(targets(action)))
         loss.backward()
         optimiser.step()
@@ -114,3 +114,11 @@ def test_bad_config_is_refused(field: str, value: object) -> None:
 def test_bad_observations_are_refused() -> None:
     with pytest.raises(ValueError, match="3 values"):
         make_learner("paper").propose(np.zeros(4, dtype=np.float32))
+
+
+def test_raw_inputs_are_an_option() -> None:
+    centred, raw = PaperLearner(seed=0), PaperLearner(PaperConfig(centre_inputs=False), seed=0)
+    obs = np.array([0.5, 0.5, 0.5], dtype=np.float32)  # centred: all zeros, the output is the biases'
+    zero = torch.tanh(centred.net.fc2(torch.tanh(centred.net.fc1.bias))).tolist()
+    assert centred.propose(obs).scores == pytest.approx(tuple(zero))
+    assert raw.propose(obs).scores != centred.propose(obs).scores
