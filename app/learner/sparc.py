@@ -1,26 +1,29 @@
-"""The sparc learner: a small ensemble of MLPs retrained on every past decision.
+"""The sparc learner: a small ensemble of MLPs retrained on replayed past decisions.
 
 What it keeps from the paper: three inputs, one output per action, the executed action as the
 label of each decision (+1 for it, -1 for the others: here the class of a softmax), and
 winner-takes-all. What it adds, each to cut the supervisor's interventions (``docs/learners.md``
 has the measurements):
 
-1. **Replay of all past decisions**, as in the method's later work: every decision is kept, and
-   every update trains on a minibatch drawn from all of them plus the newest one, so an early
-   correction is never forgotten and the last label does not drown the others.
-2. **Adam** on cross-entropy: fast on the sharp boundaries a supervisor's rule draws, and
-   cross-entropy keeps pushing the boundary to the middle between the classes (a margin).
-3. **More updates after a surprise**: when the supervisor ran an action the learner would not
-   have proposed, it takes extra steps at once, so the same mistake is not made next step.
-4. **An ensemble** of ``members`` networks, batched with ``torch.baddbmm`` so it costs about one;
+1. **Replay of past decisions**, as in the method's later work: every decision is kept; every
+   update trains on the newest one plus draws from the recent ones and from all of them, so an
+   early correction is never forgotten, the last label does not drown the others, and when the
+   supervisor's wishes change the recent decisions outvote the old ones.
+2. **Adam on cross-entropy**: fast on the sharp boundaries a supervisor's rule draws, and
+   cross-entropy keeps pushing each boundary to the middle between the classes.
+3. **Standardised inputs** (running mean and deviation of the decisions seen): the states a
+   supervised child visits gather near the supervisor's boundaries; this spreads them out.
+4. **More updates after a surprise**: when the action that ran is not the one the learner would
+   have proposed, it takes extra updates at once, so the same mistake is not made next step.
+5. **An ensemble** of ``members`` networks, batched with ``torch.baddbmm`` so it costs about one;
    each member draws its own minibatches. The proposal is the winner of the members' mean
    probabilities; the confidence is the margin between the two best, so it falls both when the
-   members disagree and when they are each unsure.
+   members disagree and when each is unsure.
 
 It knows nothing of the supervisor's rule or of the child: only that observations are three
-values in [0, 1]. The forward and backward passes are written out with torch tensor ops under
-``torch.no_grad()`` (autograd costs more than the arithmetic at this size); the test checks them
-against autograd.
+numbers. The forward and backward passes are written out with torch tensor ops under
+``torch.no_grad()`` (autograd costs more than the arithmetic at this size); the tests check them
+against autograd and the update against ``torch.optim.Adam``.
 """
 
 from __future__ import annotations
@@ -50,14 +53,14 @@ class SparcConfig:
     """The sparc learner's knobs; the defaults are the ones measured in ``docs/learners.md``."""
 
     hidden: int = 32
-    """Hidden nodes of each member (the paper's nine are too few for sharp boundaries)."""
+    """Hidden (ReLU) nodes of each member; the paper's nine are few for sharp boundaries."""
     members: int = 5
     """Networks in the ensemble; their disagreement lowers the confidence."""
     learning_rate: float = 0.01
     """Adam's step size."""
     batch_size: int = 128
-    """Samples per member per update: the newest decision plus draws from all past ones
-    (all of them while there are fewer)."""
+    """Samples per member per update: the newest decision plus draws from past ones (all of
+    them, once each, while there are no more than this)."""
     recent_share: float = 0.5
     """Share of each minibatch drawn from the last ``recent_window`` decisions, the rest from all
     of them. Where the supervisor now wants something else than before (a new child, a change
@@ -65,20 +68,18 @@ class SparcConfig:
     recent_window: int = 200
     """How many of the last decisions count as recent."""
     updates_per_step: int = 1
+    """Adam updates per regular update round."""
     update_every: int = 2
-    """Take the ``updates_per_step`` updates only every ``update_every`` decisions (surprises
-    are learnt from at once whatever this says)."""
-    """Adam updates after every decision."""
+    """A regular round every ``update_every`` decisions (surprises are learnt from at once)."""
     surprise_updates: int = 8
-    """Extra updates when the executed action is not the one the learner would have proposed."""
+    """Extra updates, at once, when the executed action is not the one the learner proposed."""
     normalise: bool = True
-    """Standardise each input by the mean and standard deviation of all past decisions' inputs
-    (running, Welford), so that the boundaries the supervisor draws, wherever the child's
-    states gather, span the inputs' whole range."""
+    """Standardise each input by the running mean and standard deviation (Welford) of all the
+    decisions seen, so the region where the child's states gather spans the inputs' range."""
     std_floor: float = 0.02
     """Smallest standard deviation used to standardise (an input that barely moves is not blown up)."""
     init_scale: float = 1.0
-    """Weights start uniform in ``±init_scale / sqrt(fan_in)`` (PyTorch's default when 1.0)."""
+    """Weights and biases start uniform in ``±init_scale / sqrt(fan_in)`` (PyTorch's default)."""
     beta1: float = 0.9
     """Adam's first-moment decay."""
     beta2: float = 0.999
@@ -88,29 +89,21 @@ class SparcConfig:
 
     def __post_init__(self) -> None:
         for name in ("hidden", "members", "batch_size", "updates_per_step", "update_every", "recent_window"):
-            value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, int) or value <= 0:
-                raise ValueError(f"{name} must be a positive integer, got {value!r}")
-        if (
-            isinstance(self.surprise_updates, bool)
-            or not isinstance(self.surprise_updates, int)
-            or self.surprise_updates < 0
-        ):
-            raise ValueError(
-                f"surprise_updates must be a non-negative integer, got {self.surprise_updates!r}"
-            )
+            _check(name, getattr(self, name), int, lambda v: v > 0, "a positive integer")
+        _check("surprise_updates", self.surprise_updates, int, lambda v: v >= 0, "a non-negative integer")
         for name in ("learning_rate", "init_scale", "eps", "std_floor"):
-            value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, int | float) or not value > 0:
-                raise ValueError(f"{name} must be a positive number, got {value!r}")
-        if isinstance(self.recent_share, bool) or not isinstance(self.recent_share, int | float):
-            raise ValueError(f"recent_share must be a number in [0, 1], got {self.recent_share!r}")
-        if not 0.0 <= self.recent_share <= 1.0:
-            raise ValueError(f"recent_share must be a number in [0, 1], got {self.recent_share!r}")
+            _check(name, getattr(self, name), float, lambda v: v > 0, "a positive number")
+        _check("recent_share", self.recent_share, float, lambda v: 0 <= v <= 1, "a number in [0, 1]")
         for name in ("beta1", "beta2"):
-            value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, int | float) or not 0.0 <= value < 1.0:
-                raise ValueError(f"{name} must be a number in [0, 1), got {value!r}")
+            _check(name, getattr(self, name), float, lambda v: 0 <= v < 1, "a number in [0, 1)")
+        if not isinstance(self.normalise, bool):
+            raise ValueError(f"normalise must be true or false, got {self.normalise!r}")
+
+
+def _check(name: str, value: Any, kind: type, ok: Any, what: str) -> None:
+    numeric = (int, float) if kind is float else (int,)
+    if isinstance(value, bool) or not isinstance(value, numeric) or not ok(value):
+        raise ValueError(f"{name} must be {what}, got {value!r}")
 
 
 # ---------------------------------------------------------------------------------------------
