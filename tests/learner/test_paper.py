@@ -122,3 +122,13 @@ def test_raw_inputs_are_an_option() -> None:
     zero = torch.tanh(centred.net.fc2(torch.tanh(centred.net.fc1.bias))).tolist()
     assert centred.propose(obs).scores == pytest.approx(tuple(zero))
     assert raw.propose(obs).scores != centred.propose(obs).scores
+
+
+def test_through_the_engine_its_intervention_rate_falls() -> None:
+    from app.engine import run
+    from app.sim.child import ChildEnv
+    from app.supervisor import ScriptedSupervisor
+
+    records = run(ChildEnv("high"), make_learner("paper", seed=0), ScriptedSupervisor(0.6, 0.6), 1000, 0)
+    interventions = np.array([r.intervened for r in records])
+    assert interventions[-200:].mean() < interventions[:100].mean() - 0.15

@@ -174,3 +174,15 @@ def test_recent_decisions_outvote_old_ones_when_the_supervisor_changes_its_mind(
     made = proposals(learner, flipped)
     late = sum(p.action != a for p, (_o, a) in zip(made[-100:], flipped[-100:], strict=True))
     assert late <= 10
+
+
+def test_through_the_engine_it_needs_few_corrections_on_a_child_it_was_not_tuned_for() -> None:
+    from app.engine import run
+    from app.sim.child import ChildDynamics, ChildEnv, ChildProfile
+    from app.supervisor import ScriptedSupervisor
+
+    env = ChildEnv(ChildProfile(0.7, 0.45), dynamics=ChildDynamics(decay_mean=0.07, boost_mean=0.15))
+    records = run(env, make_learner("sparc", seed=3), ScriptedSupervisor(0.7, 0.45), 800, 3)
+    interventions = [r.intervened for r in records]
+    assert sum(interventions) <= 80  # random proposals: about 530
+    assert sum(interventions[-200:]) <= 8
