@@ -212,6 +212,11 @@ class SparcLearner:
         self._scale = torch.ones(N_INPUTS + N_ACTIONS)
         # numpy views of the same memory, for cheap writes of a few values (plumbing, not maths).
         self._offset_np, self._scale_np = self._offset.numpy(), self._scale.numpy()
+        # Views for a bare input (3 values) and for a replay row (6), by width.
+        self._affine = {
+            N_INPUTS: (self._offset[:N_INPUTS], self._scale[:N_INPUTS]),
+            N_INPUTS + N_ACTIONS: (self._offset, self._scale),
+        }
         self._step = torch.zeros(())
         # Minibatch column j draws uniformly from [low[j], low[j] + span[j]): column 0 is the
         # newest decision, the next ones the recent window, the rest every past decision.
@@ -308,8 +313,8 @@ class SparcLearner:
         """Standardised inputs: ``x`` is ``(..., 3)`` or replay rows ``(..., 6)``."""
         if not self.config.normalise:
             return x
-        width = x.shape[-1]
-        return torch.addcmul(self._offset[:width], x, self._scale[:width])
+        offset, scale = self._affine[x.shape[-1]]
+        return torch.addcmul(offset, x, scale)
 
     def _minibatch(self) -> tuple[torch.Tensor, torch.Tensor]:
         """Per member: the newest decision, draws from the recent ones and from all (all, while few)."""
