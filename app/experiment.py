@@ -7,10 +7,12 @@ worker processes.
 
 from __future__ import annotations
 
+import csv
 import os
 from collections.abc import Callable, Iterable, Iterator, Sequence
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -113,7 +115,8 @@ def _iter_results(specs: Sequence[RunSpec], jobs: int) -> Iterator[RunResult]:
     ctx: Any
     if "forkserver" in mp.get_all_start_methods():
         ctx = mp.get_context("forkserver")
-        ctx.set_forkserver_preload(["app.experiment"])  # import torch once, fork workers from it
+        # Import torch and the learners once in the fork server; workers fork with them loaded.
+        ctx.set_forkserver_preload(["app.experiment", "app.learner.paper", "app.learner.sparc"])
     else:  # pragma: no cover - not on Linux
         ctx = mp.get_context("spawn")
     with ProcessPoolExecutor(max_workers=min(jobs, len(specs)), mp_context=ctx) as pool:
@@ -241,3 +244,14 @@ def tidy_rows(results: Iterable[RunResult]) -> dict[str, list[Any]]:
             cols["intervened"].append(rec.intervened)
             cols["confidence"].append(rec.confidence)
     return cols
+
+
+def write_csv(results: Iterable[RunResult], path: Path) -> Path:
+    """The tidy rows as CSV (booleans as ``true``/``false``, floats at full precision)."""
+    cols = tidy_rows(results)
+    cols["intervened"] = ["true" if v else "false" for v in cols["intervened"]]
+    with path.open("w", newline="") as f:
+        writer = csv.writer(f)
+        writer.writerow(cols)
+        writer.writerows(zip(*cols.values(), strict=True))
+    return path

@@ -57,11 +57,10 @@ def simulate(
 ) -> None:
     """Run the paper's experiment and write results.csv, figure5.png, figure4.png and summary.md."""
     from app.experiment import build_specs, parse_profile
-    from app.store import StoreError
 
     state = None
     if pretrained is not None:
-        from app.store import load_model
+        from app.store import StoreError, load_model
 
         try:
             name, _config, state, _meta = load_model(pretrained)
@@ -139,12 +138,10 @@ def _persist(store, result, pretrained: str | None) -> None:
 def _run_and_report(
     specs, folder: Path, *, jobs: int | None, quiet: bool, store=None, pretrained=None
 ) -> None:
-    import pyarrow as pa
-    import pyarrow.csv as pacsv
     from rich.console import Console
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
 
-    from app.experiment import run_many, summarise, tidy_rows
+    from app.experiment import run_many, summarise, write_csv
     from app.figures import figure4, figure5
 
     console = Console(stderr=True)
@@ -170,7 +167,7 @@ def _run_and_report(
     elapsed = time.perf_counter() - started
 
     csv_path = folder / "results.csv"
-    pacsv.write_csv(pa.Table.from_pydict(tidy_rows(results)), csv_path)
+    write_csv(results, csv_path)
     fig5 = figure5(results, folder / "figure5.png")
     fig4 = figure4(results[0], folder / "figure4.png")
     rows = summarise(results)

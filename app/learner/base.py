@@ -2,12 +2,14 @@
 
 from __future__ import annotations
 
-from typing import Any, Protocol, runtime_checkable
+from typing import TYPE_CHECKING, Any, Protocol, runtime_checkable
 
 import numpy as np
-import torch
 
 from app.domain import N_ACTIONS, Proposal
+
+if TYPE_CHECKING:  # torch is imported by the learners that need it, not by `import app.learner`
+    import torch
 
 
 @runtime_checkable
@@ -42,6 +44,8 @@ def targets(action: int) -> np.ndarray:
 
 def seeded_generator(seed: int | None) -> torch.Generator:
     """A torch generator of its own, so learners never touch torch's global RNG."""
+    import torch
+
     g = torch.Generator()
     g.manual_seed(0 if seed is None else int(seed))
     return g
