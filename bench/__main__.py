@@ -27,7 +27,7 @@ from collections.abc import Callable, Sequence
 from datetime import UTC, datetime
 from pathlib import Path
 
-from bench.common import ROOT, Context, machine_info, table
+from bench.common import ROOT, Context, git_commit, machine_info, table
 
 SECTIONS: tuple[str, ...] = ("workload", "headless", "live", "storage", "roundtrip")
 TITLES = {
@@ -47,10 +47,18 @@ DEFAULT_OUT = ROOT / "docs" / "benchmarks.md"
 HEADER = """# Benchmarks
 
 What the method is for (the supervisor's workload), how fast the loop runs without a server, and
-what a live server costs under load. Everything here is written by `make bench`
-(`.venv/bin/python -m bench`) in one run on the machine below; nothing is estimated. Rerun one part
-with `make bench BENCH_ARGS="--only workload"` (or `headless`, `live`); `--quick` is a smoke run at
-tiny sizes that writes elsewhere. The commands of each part are in its text.
+what a live server costs under load. Everything between the `<!-- bench:... -->` markers is
+written by `make bench` in one run on the machine below; nothing is estimated. The notes after
+each part are written by hand from those figures.
+
+```
+make bench                                    # every part, about 8 minutes here; writes this file
+make bench BENCH_ARGS="--only live"           # one part (workload, headless, live, storage, roundtrip)
+make bench BENCH_ARGS="--quick"               # a smoke run at tiny sizes, written to /tmp/sparc-bench-quick/
+.venv/bin/python -m bench.workload --seeds 5  # one part, printed (also bench.headless, bench.live)
+```
+
+The server profile uses py-spy (`.venv/bin/pip install py-spy`); without it that profile is skipped.
 """
 
 
@@ -79,15 +87,19 @@ def _skeleton() -> str:
     return "\n".join(parts)
 
 
-def _machine_section(ran: dict[str, tuple[str, float, float]]) -> str:
+Ran = dict[str, tuple[str, str, float, float]]
+"""Per part: when it started (UTC), the commit it measured, the load average before and after."""
+
+
+def _machine_section(ran: Ran) -> str:
     info = machine_info()
-    rows = [(k, f"`{v}`" if k == "commit" else v) for k, v in info.items()]
-    text = table(("", ""), rows, "ll")
+    info.pop("commit", None)  # per part below: parts may be measured at different commits
+    text = table(("", ""), list(info.items()), "ll")
     if ran:
         text += "\n\n" + table(
-            ("part", "measured (UTC)", "load average before → after (1 min)"),
-            [(name, when, f"{a:.2f} → {b:.2f}") for name, (when, a, b) in ran.items()],
-            "lll",
+            ("part", "measured (UTC)", "commit", "load average before → after (1 min)"),
+            [(name, when, f"`{c}`", f"{a:.2f} → {b:.2f}") for name, (when, c, a, b) in ran.items()],
+            "llll",
         )
     return text
 
@@ -142,12 +154,13 @@ def main(argv: Sequence[str] | None = None) -> int:
     chosen = [s for s in SECTIONS if not args.only or s in args.only]
 
     bodies: dict[str, str] = {}
-    ran: dict[str, tuple[str, float, float]] = {}
+    ran: Ran = {}
     failed = False
     for name in chosen:
         print(f"bench: {name} ...", file=sys.stderr, flush=True)
         load_before = os.getloadavg()[0]
         when = datetime.now(UTC).strftime("%Y-%m-%d %H:%M")
+        commit = git_commit()
         started = time.perf_counter()
         try:
             body = _runner(name)(ctx)
@@ -158,7 +171,7 @@ def main(argv: Sequence[str] | None = None) -> int:
 
             traceback.print_exc()
         elapsed = time.perf_counter() - started
-        ran[name] = (when, load_before, os.getloadavg()[0])
+        ran[name] = (when, commit, load_before, os.getloadavg()[0])
         bodies[name] = body + f"\n\n<sub>This part took {elapsed:.0f} s to measure.</sub>"
         print(f"bench: {name} done in {elapsed:.0f} s", file=sys.stderr, flush=True)
 
@@ -174,13 +187,14 @@ def main(argv: Sequence[str] | None = None) -> int:
     return 1 if failed else 0
 
 
-def _previous_runs(existing: str | None) -> dict[str, tuple[str, float, float]]:
-    """The when/load rows of sections measured earlier (kept when only some sections rerun)."""
-    found: dict[str, tuple[str, float, float]] = {}
+def _previous_runs(existing: str | None) -> Ran:
+    """The when/commit/load rows of parts measured earlier (kept when only some parts rerun)."""
+    found: Ran = {}
     if not existing:
         return found
-    for m in re.finditer(r"^\| (\w+) \| ([\d-]+ [\d:]+) \| ([\d.]+) → ([\d.]+) \|$", existing, re.M):
-        found[m.group(1)] = (m.group(2), float(m.group(3)), float(m.group(4)))
+    row = r"^\| (\w+) \| ([\d-]+ [\d:]+) \| `([^`]*)` \| ([\d.]+) → ([\d.]+) \|$"
+    for m in re.finditer(row, existing, re.M):
+        found[m.group(1)] = (m.group(2), m.group(3), float(m.group(4)), float(m.group(5)))
     return found
 
 

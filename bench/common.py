@@ -114,7 +114,6 @@ def machine_info() -> dict[str, str]:
         "os": f"{platform.system()} {platform.release()}",
         "python": sys.version.split()[0],
         "torch": torch.__version__,
-        "torch threads": str(torch.get_num_threads()),
         "numpy": np.__version__,
         "commit": git_commit(),
     }

@@ -41,7 +41,11 @@ class NumpyPaperStep:
     CPython with numpy, without torch, gymnasium, the engine's records or any validation.
     """
 
-    def __init__(self, seed: int = 0, *, thresholds: tuple[float, float] = (0.6, 0.6), lr: float = 0.03):
+    def __init__(self, seed: int = 0, *, thresholds: tuple[float, float] = (0.6, 0.6)) -> None:
+        from app.learner.paper import PaperConfig
+
+        config = PaperConfig()  # the paper learner's own choices: step size, centred inputs
+        self.lr, self.centre = float(config.learning_rate), bool(config.centre_inputs)
         self.rng = np.random.default_rng(seed)
         b1, b2 = 1 / math.sqrt(3), 1 / math.sqrt(9)
         self.w1 = self.rng.uniform(-b1, b1, (9, 3))
@@ -49,7 +53,6 @@ class NumpyPaperStep:
         self.w2 = self.rng.uniform(-b2, b2, (3, 9))
         self.c2 = self.rng.uniform(-b2, b2, 3)
         self.m_th, self.e_th = thresholds
-        self.lr = lr
         self.state = [0.3, float(self.rng.uniform(0.3, 0.9)), float(self.rng.uniform(0.3, 0.9))]
         self.targets = [np.where(np.arange(3) == a, 1.0, -1.0) for a in range(3)]
 
@@ -57,6 +60,8 @@ class NumpyPaperStep:
         """One step; whether the rule overrode the proposal."""
         p, e, m = self.state
         x = np.array(self.state)
+        if self.centre:
+            x = 2.0 * x - 1.0
         h = np.tanh(self.w1 @ x + self.c1)
         y = np.tanh(self.w2 @ h + self.c2)
         proposed = int(y.argmax())

@@ -744,7 +744,8 @@ def run(ctx: Context) -> str:
         paced_plan = [(5, 4.0, 2.0), (10, 1.0, 2.0)]
         clients_plan, closed_s, base_n, sample = (1, 2), 1.5, 40, 3
     else:
-        paced_plan = [(50, 4.0, 25.0), (200, 1.0, 25.0)]
+        # The two loads, then 200 sessions at a person's pace (one decision per 2.5 s).
+        paced_plan = [(50, 4.0, 25.0), (200, 1.0, 25.0), (200, 0.4, 25.0)]
         clients_plan, closed_s, base_n, sample = (1, 4, 16), 8.0, 1000, 10
     learner = _learner_for_paced()
     learners = available(("paper", "sparc", "random"))
@@ -972,6 +973,8 @@ def report(
     lines.append("")
     rows = []
     for p in paced:
+        if p.rate_hz < 1:  # the person-paced load is context, not one of the targets
+            continue
         limit = 15.0 if p.rate_hz >= 4 else 20.0
         rows.append(
             (

@@ -123,8 +123,8 @@ def run_task(task: Task) -> Outcome:
     auto: dict[str, float] = {}
     if task.auto_steps:
         saved = env.get_state()
-        # The same child and learner carry on, now alone: the engine's condition is a plain attribute.
-        interaction.condition = "autonomous"
+        # The same child and learner carry on, now alone.
+        interaction.set_condition("autonomous")
         disagreements = sum(interaction.step(perfect).intervened for _ in range(task.auto_steps))
         auto_end = float(interaction.observation[0])
         env.set_state(saved)  # the scripted supervisor from the very same child state and RNG
