@@ -6,7 +6,8 @@ The rules, in one place:
   absolute deadline ``proposed_at + countdown`` (none when the countdown is ``None``).
 - A decision names the proposal it answers. ``None`` or the proposed action accepts, another action
   overrides. The first decision wins: the step is executed, learnt from and committed, then the
-  next proposal is made and its deadline persisted, and only then are the events published.
+  next proposal is made, the step and that proposal (with its deadline) are committed in one
+  transaction, and only then are the answer given and the events published.
 - At the deadline the proposal runs (``timed_out``, a passive acceptance). Time-outs are applied by
   a timer thread and, lazily, by every request that touches the session, so a late timer never
   lets a decision slip in after the deadline.
@@ -46,6 +47,7 @@ from app.store import (
     resume_interaction,
     start_session,
 )
+from app.store.repository import Pending
 
 log = logging.getLogger(__name__)
 
@@ -149,11 +151,6 @@ class LiveManager:
         self._stopping = False
         self._timer_thread: threading.Thread | None = None
         self._executor = ThreadPoolExecutor(max_workers=workers, thread_name_prefix="sparc-live")
-        # Pending proposals after a decision are persisted off the decision's path (see _persist_pending).
-        self._pending_writes: dict[str, dict[str, Any]] = {}
-        self._writing: str | None = None
-        self._writer_cv = threading.Condition()
-        self._writer_thread: threading.Thread | None = None
         subscribe = getattr(self.clock, "subscribe", None)
         if callable(subscribe):
             subscribe(self._wake)
@@ -164,10 +161,6 @@ class LiveManager:
         """Start the timer and reload the sessions that were running (in the background)."""
         self._timer_thread = threading.Thread(target=self._timer_loop, name="sparc-live-timer", daemon=True)
         self._timer_thread.start()
-        self._writer_thread = threading.Thread(
-            target=self._writer_loop, name="sparc-live-pending", daemon=True
-        )
-        self._writer_thread.start()
         for info in self.store.list_sessions():
             if info.status == "running":
                 self._executor.submit(self._warm, str(info.id))
@@ -180,11 +173,6 @@ class LiveManager:
         if self._timer_thread is not None:
             self._timer_thread.join(timeout=5)
         self._executor.shutdown(wait=True, cancel_futures=True)
-        with self._writer_cv:
-            self._writer_cv.notify_all()
-        if self._writer_thread is not None:
-            self._writer_thread.join(timeout=10)
-        self._flush_pending_writes()
         self.broker.close()
 
     # == sessions =================================================================================
@@ -358,6 +346,9 @@ class LiveManager:
         assert pending is not None
         try:
             record = live.interaction.decide(decision)
+            # The next proposal is made before the commit, so that the step and the proposal that
+            # follows it (id and deadline) are one transaction: one durable commit per decision.
+            next_proposal = self._new_proposal(live)
             info = self.store.append_step(
                 live.id,
                 record,
@@ -365,6 +356,7 @@ class LiveManager:
                 proposed_at=to_datetime(pending.proposed_at),
                 deadline=to_datetime(pending.deadline),
                 decided_at=to_datetime(decided_at),
+                next_pending=_pending(next_proposal),
             )
         except Exception:
             # The interaction may have moved on without the commit: rebuild it from the log.
@@ -373,8 +365,11 @@ class LiveManager:
         live.info = info
         step = self._step_view(live, record, pending.proposal_id, decided_at)
         live.history.append(step)
+        live.proposal = next_proposal
+        # Only now, after the commit, is anything about the step shown.
         self._emit(live, "step", (step, info))
-        next_proposal = self._propose_locked(live, sync=False)
+        self._emit(live, "proposal", next_proposal)
+        self._schedule(next_proposal, live.id)
         outcome = DecisionView(step=step, next_proposal=next_proposal, requested_action=requested)
         live.remember(outcome)
         return outcome
@@ -389,15 +384,13 @@ class LiveManager:
         self._execute_locked(live, Decision(None, None), decided_at=p.deadline, requested=None)
         return 1
 
-    def _propose_locked(self, live: LiveSession, *, sync: bool = True) -> ProposalView | None:
-        if live.info.status != "running":
-            live.proposal = None
-            return None
+    def _new_proposal(self, live: LiveSession) -> ProposalView:
+        """The learner's proposal for the next step, its countdown starting now (not yet shown)."""
         proposal = live.interaction.propose()
         step = live.interaction.step_index
         now = self.clock.now()
         countdown = live.countdown_s
-        live.proposal = ProposalView(
+        return ProposalView(
             proposal_id=proposal_id_for(live.id, step),
             step=step,
             state=state_dict(tuple(float(v) for v in live.interaction.observation)),
@@ -408,7 +401,13 @@ class LiveManager:
             deadline=None if countdown is None else now + countdown,
             countdown_s=countdown,
         )
-        self._persist_pending(live, sync=sync)
+
+    def _propose_locked(self, live: LiveSession) -> ProposalView | None:
+        if live.info.status != "running":
+            live.proposal = None
+            return None
+        live.proposal = self._new_proposal(live)
+        self._persist_pending(live)
         self._emit(live, "proposal", live.proposal)
         self._schedule(live.proposal, live.id)
         return live.proposal
@@ -426,68 +425,29 @@ class LiveManager:
         self._emit(live, "proposal", live.proposal)
         self._schedule(live.proposal, live.id)
 
-    def _persist_pending(self, live: LiveSession, *, sync: bool = True) -> None:
+    def _persist_pending(self, live: LiveSession) -> None:
         """Record the pending proposal and its deadline, so that a restart finds them.
 
-        After a decision the write is queued for a background thread: the decision's own commit
-        is the only one on its path. Losing a queued write (a crash) only costs the deadline: the
-        proposal itself is rebuilt from the log, and gets a fresh countdown.
+        Used when a proposal is made or changed outside a decision (create, pause, resume,
+        reload); after a decision the step's own transaction stores the next proposal.
         """
         p = live.proposal
         assert p is not None
-        args: dict[str, Any] = {
-            "proposal_id": p.proposal_id,
-            "step": p.step,
-            "proposed_at": datetime.fromtimestamp(p.proposed_at, UTC),
-            "deadline": to_datetime(p.deadline),
-        }
-        if sync or self._writer_thread is None or self._stopping:
-            with self._writer_cv:
-                self._pending_writes.pop(live.id, None)
-                while self._writing == live.id:
-                    self._writer_cv.wait()
-            self.store.set_pending(live.id, **args)
-        else:
-            with self._writer_cv:
-                self._pending_writes[live.id] = args
-                self._writer_cv.notify_all()
+        pending = _pending(p)
+        self.store.set_pending(
+            live.id,
+            proposal_id=pending.proposal_id,
+            step=pending.step,
+            proposed_at=pending.proposed_at,
+            deadline=pending.deadline,
+        )
         live.info = replace(
             live.info,
-            pending_proposal_id=p.proposal_id,
-            pending_step=p.step,
-            pending_proposed_at=args["proposed_at"],
-            pending_deadline=args["deadline"],
+            pending_proposal_id=pending.proposal_id,
+            pending_step=pending.step,
+            pending_proposed_at=pending.proposed_at,
+            pending_deadline=pending.deadline,
         )
-
-    def _writer_loop(self) -> None:
-        while True:
-            with self._writer_cv:
-                while not self._pending_writes and not self._stopping:
-                    self._writer_cv.wait()
-                if self._stopping:
-                    return
-                sid, args = self._pending_writes.popitem()
-                self._writing = sid
-            try:
-                self._write_pending(sid, args)
-            finally:
-                with self._writer_cv:
-                    self._writing = None
-                    self._writer_cv.notify_all()
-
-    def _write_pending(self, sid: str, args: dict[str, Any]) -> None:
-        try:
-            self.store.set_pending(sid, **args)
-        except StoreError:  # stale: the session moved on (or ended) before the write
-            pass
-        except Exception:
-            log.exception("could not record the pending proposal of session %s", sid)
-
-    def _flush_pending_writes(self) -> None:
-        with self._writer_cv:
-            writes, self._pending_writes = self._pending_writes, {}
-        for sid, args in writes.items():
-            self._write_pending(sid, args)
 
     def _emit(self, live: LiveSession, kind: EventKind, data: Any) -> None:
         # Called under the session's lock after the commit: streams see events in commit order.
@@ -696,6 +656,16 @@ class LiveManager:
                     self._expire_locked(live)
         except Exception:
             log.exception("time-out of session %s failed", session_id)
+
+
+def _pending(p: ProposalView) -> Pending:
+    """A proposal as the session row stores it."""
+    return Pending(
+        proposal_id=p.proposal_id,
+        step=p.step,
+        proposed_at=datetime.fromtimestamp(p.proposed_at, UTC),
+        deadline=to_datetime(p.deadline),
+    )
 
 
 def _label(action: Any) -> str:

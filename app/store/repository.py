@@ -11,7 +11,7 @@ import contextlib
 import threading
 import uuid
 from collections.abc import Iterable, Iterator, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from datetime import UTC, datetime
 from typing import Any, Literal, cast
 
@@ -35,18 +35,20 @@ _CHECKPOINTS = cast(Table, CheckpointModel.__table__)
 # Built once: the hot path (one decision) then only binds parameters to cached statements.
 _GET_SESSION = select(_SESSIONS).where(_SESSIONS.c.id == bindparam("sid"))
 _INSERT_STEP = insert(_STEPS)
+# The counters move on and the pending proposal is replaced (by the next one, or by nothing).
 _ADVANCE = (
     update(_SESSIONS)
     .where(_SESSIONS.c.id == bindparam("sid"))
     .values(
         step_count=_SESSIONS.c.step_count + bindparam("n_steps"),
         interventions=_SESSIONS.c.interventions + bindparam("n_interventions"),
-        pending_proposal_id=None,
-        pending_step=None,
-        pending_proposed_at=None,
-        pending_deadline=None,
+        pending_proposal_id=bindparam("p_id"),
+        pending_step=bindparam("p_step"),
+        pending_proposed_at=bindparam("p_at", type_=_SESSIONS.c.pending_proposed_at.type),
+        pending_deadline=bindparam("p_deadline", type_=_SESSIONS.c.pending_deadline.type),
     )
 )
+_NO_PENDING: dict[str, Any] = {"p_id": None, "p_step": None, "p_at": None, "p_deadline": None}
 
 
 def utcnow() -> datetime:
@@ -147,6 +149,17 @@ class SessionSpec:
             "supervisor_kind": self.supervisor_kind,
             "pretrained": self.pretrained,
         }
+
+
+@dataclass(frozen=True, slots=True)
+class Pending:
+    """A proposal awaiting a decision, as the session row keeps it (id, step, absolute times)."""
+
+    proposal_id: str
+    step: int
+    proposed_at: datetime
+    deadline: datetime | None
+    """``None``: no countdown (or paused)."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -423,8 +436,13 @@ class Store:
         proposed_at: datetime | None = None,
         deadline: datetime | None = None,
         decided_at: datetime | None = None,
+        next_pending: Pending | None = None,
     ) -> SessionInfo:
-        """Durably store one executed step, update the counters, clear the pending proposal."""
+        """Durably store one executed step, update the counters, set the next pending proposal.
+
+        One transaction: the step row, ``step_count`` and ``interventions``, and the pending
+        proposal (``next_pending``, which must be for the following step; ``None`` clears it).
+        """
         values = _step_values(
             session_id,
             record,
@@ -433,14 +451,37 @@ class Store:
             deadline=_aware(deadline, "deadline"),
             decided_at=_aware(decided_at, "decided_at"),
         )
+        pending: dict[str, Any] = _NO_PENDING
+        if next_pending is not None:
+            if next_pending.step != record.step + 1:
+                raise StoreError(
+                    f"the pending proposal after step {record.step} is for step {record.step + 1}, "
+                    f"not step {next_pending.step}"
+                )
+            pending = {
+                "p_id": next_pending.proposal_id,
+                "p_step": next_pending.step,
+                "p_at": _aware(next_pending.proposed_at, "proposed_at"),
+                "p_deadline": _aware(next_pending.deadline, "deadline"),
+            }
+        intervened = int(bool(record.intervened))
         with self._write(f"storing step {record.step}") as conn:
             info = self._get(conn, session_id)
             self._check_next(info, record.step)
             conn.execute(_INSERT_STEP, values)
             conn.execute(
-                _ADVANCE, {"sid": session_id, "n_steps": 1, "n_interventions": int(bool(record.intervened))}
+                _ADVANCE, {"sid": session_id, "n_steps": 1, "n_interventions": intervened, **pending}
             )
-            return self._get(conn, session_id)
+        # What the row now holds, without reading it back (this process is the only writer).
+        return replace(
+            info,
+            step_count=info.step_count + 1,
+            interventions=info.interventions + intervened,
+            pending_proposal_id=pending["p_id"],
+            pending_step=pending["p_step"],
+            pending_proposed_at=pending["p_at"],
+            pending_deadline=pending["p_deadline"],
+        )
 
     def append_steps(self, session_id: str, records: Iterable[StepRecord]) -> SessionInfo:
         """Store many steps in one transaction (batch runs such as ``sparc simulate --db``)."""
@@ -471,7 +512,13 @@ class Store:
             conn.execute(_INSERT_STEP, rows)
             n_interventions = sum(bool(r.intervened) for r in records)
             conn.execute(
-                _ADVANCE, {"sid": session_id, "n_steps": len(records), "n_interventions": n_interventions}
+                _ADVANCE,
+                {
+                    "sid": session_id,
+                    "n_steps": len(records),
+                    "n_interventions": n_interventions,
+                    **_NO_PENDING,
+                },
             )
             return self._get(conn, session_id)
 

@@ -282,7 +282,7 @@ def test_start_reloads_running_sessions(make_manager: Callable[..., LiveManager]
     assert second.store.get_session(sid).step_count == 1
 
 
-def test_pending_after_a_decision_is_written_in_the_background(
+def test_pending_after_a_decision_is_committed_with_the_step(
     make_manager: Callable[..., LiveManager], clock: FakeClock
 ) -> None:
     first = make_manager(start=True)
@@ -301,6 +301,70 @@ def test_pending_after_a_decision_is_written_in_the_background(
     again = second.proposal(sid)
     assert again.proposal_id == f"{sid}:2"
     assert again.deadline == pytest.approx(first.snapshot(sid).proposal.deadline)  # type: ignore[union-attr]
+
+
+def test_a_decision_is_one_commit_that_carries_the_next_deadline(
+    make_manager: Callable[..., LiveManager], clock: FakeClock
+) -> None:
+    from sqlalchemy import event
+
+    manager = make_manager(start=True)
+    sid = manager.create(spec()).id
+    commits: list[object] = []
+
+    def count(conn: object) -> None:
+        commits.append(conn)
+
+    event.listen(manager.store.db.engine, "commit", count)
+    try:
+        out = manager.decide(sid, f"{sid}:0", None)
+    finally:
+        event.remove(manager.store.db.engine, "commit", count)
+    assert len(commits) == 1
+    nxt = out.next_proposal
+    assert nxt is not None and nxt.deadline == pytest.approx(clock.now() + 3.0)
+    # Right after the answer (no writer thread, no flush), the row has the next proposal.
+    stored = manager.store.get_session(sid)
+    assert stored.pending_proposal_id == nxt.proposal_id and stored.pending_step == 1
+    assert stored.pending_deadline is not None
+    assert stored.pending_deadline.timestamp() == pytest.approx(nxt.deadline)
+
+
+def test_after_a_crash_the_pending_deadline_is_on_the_session_row(
+    make_manager: Callable[..., LiveManager], clock: FakeClock
+) -> None:
+    first = make_manager(start=True)
+    sid = first.create(spec()).id
+    first.decide(sid, f"{sid}:0", None)
+    out = first.decide(sid, f"{sid}:1", "waving")
+    assert out.next_proposal is not None and out.next_proposal.deadline is not None
+    # No stop(): a crash. A second process on the same file finds the proposal and its deadline.
+    clock.advance(1.0)
+    second = make_manager()
+    again = second.proposal(sid)
+    assert again.proposal_id == f"{sid}:2"
+    assert again.deadline == pytest.approx(out.next_proposal.deadline)
+
+
+def test_a_failed_commit_shows_nothing(make_manager: Callable[..., LiveManager]) -> None:
+    from app.store import StoreError
+
+    manager = make_manager()
+    sid = manager.create(spec()).id
+    seen: list[object] = []
+    manager.broker.publish = seen.append  # type: ignore[method-assign]
+
+    def broken(*_a: object, **_k: object) -> None:
+        raise StoreError("disk full")
+
+    real = manager.store.append_step
+    manager.store.append_step = broken  # type: ignore[method-assign]
+    with pytest.raises(StoreError):
+        manager.decide(sid, f"{sid}:0", None)
+    assert seen == []
+    manager.store.append_step = real  # type: ignore[method-assign]
+    assert manager.proposal(sid).proposal_id == f"{sid}:0"  # rebuilt from the log
+    assert manager.store.get_session(sid).step_count == 0
 
 
 @pytest.mark.slow

@@ -11,6 +11,7 @@ from app.engine import StepRecord, run
 from app.learner import make_learner
 from app.sim import ChildEnv
 from app.store import InvalidSpec, SessionNotFound, SessionSpec, Store, StoreError
+from app.store.repository import Pending
 from app.supervisor import ScriptedSupervisor
 
 
@@ -130,6 +131,48 @@ def test_pending_proposal_is_cleared_by_the_step(store: Store) -> None:
     assert after.pending_proposal_id is None and after.pending_deadline is None
     with pytest.raises(StoreError, match="next one is step 1"):
         store.set_pending(info.id, proposal_id="x", step=0, proposed_at=now, deadline=None)
+
+
+def test_step_and_next_pending_commit_together(store: Store) -> None:
+    info = store.create_session(SessionSpec(name="p", learner="random"))
+    now = datetime.now(UTC)
+    nxt = Pending(proposal_id="p:1", step=1, proposed_at=now, deadline=now + timedelta(seconds=3))
+    after = store.append_step(info.id, records(1)[0], proposal_id="p:0", proposed_at=now, next_pending=nxt)
+    stored = store.get_session(info.id)
+    assert after == stored
+    assert (stored.step_count, stored.pending_proposal_id, stored.pending_step) == (1, "p:1", 1)
+    assert stored.pending_proposed_at == now and stored.pending_deadline == now + timedelta(seconds=3)
+    without = Pending(proposal_id="p:2", step=2, proposed_at=now, deadline=None)
+    assert store.append_step(info.id, records(2)[1], next_pending=without).pending_deadline is None
+    assert store.get_session(info.id).pending_proposal_id == "p:2"
+
+
+def test_next_pending_for_the_wrong_step_changes_nothing(store: Store) -> None:
+    info = store.create_session(SessionSpec(name="p", learner="random"))
+    now = datetime.now(UTC)
+    wrong = Pending(proposal_id="p:5", step=5, proposed_at=now, deadline=None)
+    with pytest.raises(StoreError, match="for step 1, not step 5"):
+        store.append_step(info.id, records(1)[0], next_pending=wrong)
+    assert store.get_session(info.id) == info and store.steps(info.id) == []
+
+
+def test_one_decision_is_one_transaction(store: Store) -> None:
+    from sqlalchemy import event
+
+    info = store.create_session(SessionSpec(name="p", learner="random"))
+    now = datetime.now(UTC)
+    commits: list[object] = []
+
+    def count(conn: object) -> None:
+        commits.append(conn)
+
+    event.listen(store.db.engine, "commit", count)
+    try:
+        nxt = Pending(proposal_id="p:1", step=1, proposed_at=now, deadline=now)
+        store.append_step(info.id, records(1)[0], next_pending=nxt)
+    finally:
+        event.remove(store.db.engine, "commit", count)
+    assert len(commits) == 1
 
 
 def test_status_and_ended_at(store: Store) -> None:
