@@ -31,6 +31,8 @@ class Settings(BaseSettings):
     """How many recent steps a live page's first snapshot carries for its charts."""
     decision_workers: int = Field(default=8, ge=1, le=256)
     """Threads that run time-outs (torch and database work never run on the event loop)."""
+    access_log: bool = False
+    """One log line per request (uvicorn's access log); off by default: it costs CPU per decision."""
 
     @field_validator("countdown_s", mode="before")
     @classmethod

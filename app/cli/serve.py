@@ -21,6 +21,10 @@ def register(cli: typer.Typer) -> None:
             str | None,
             typer.Option("--database-url", help="default: SPARC_DATABASE_URL or sqlite:///./data/sparc.db"),
         ] = None,
+        access_log: Annotated[
+            bool | None,
+            typer.Option("--access-log/--no-access-log", help="a log line per request (default: off)"),
+        ] = None,
     ) -> None:
         """Serve SPARC Studio (the live supervision pages and the JSON API) until Ctrl+C."""
         import uvicorn
@@ -29,9 +33,8 @@ def register(cli: typer.Typer) -> None:
         from app.store import StoreError, open_database
         from app.web.server import uvicorn_config
 
-        overrides = {
-            k: v for k, v in (("host", host), ("port", port), ("database_url", database_url)) if v is not None
-        }
+        given = (("host", host), ("port", port), ("database_url", database_url), ("access_log", access_log))
+        overrides = {k: v for k, v in given if v is not None}
         try:
             settings = Settings(**overrides)  # type: ignore[arg-type]
         except ValidationError as exc:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import importlib.util
 import socket
 import threading
 import time
@@ -10,6 +11,13 @@ from typing import Any
 import uvicorn
 
 from app.config import Settings
+
+
+def fast_stack() -> tuple[str, str]:
+    """uvicorn's ``(http, loop)``: httptools and uvloop when installed, else h11 and asyncio."""
+    http = "httptools" if importlib.util.find_spec("httptools") else "h11"
+    loop = "uvloop" if importlib.util.find_spec("uvloop") else "asyncio"
+    return http, loop
 
 
 def uvicorn_config(
@@ -23,11 +31,17 @@ def uvicorn_config(
     """The server's config: shutdown waits at most ``graceful_shutdown_s`` for open event streams."""
     from app.main import create_app
 
+    # The C parser and event loop cut the server's CPU per request (docs/web.md, "Speed").
+    http, loop = fast_stack()
     return uvicorn.Config(
         create_app(settings, **app_kwargs),
         host=host or settings.host,
         port=settings.port if port is None else port,
         log_level=log_level,
+        http=http,
+        loop=loop,
+        # A line per request costs CPU on the decision path; off unless asked for.
+        access_log=settings.access_log,
         lifespan="on",
         # Event streams never end by themselves: without a bound, shutdown would wait forever.
         timeout_graceful_shutdown=max(1, round(settings.graceful_shutdown_s)),

@@ -59,3 +59,26 @@ def test_serve_applies_migrations_and_stops_quickly_with_an_open_stream(tmp_path
             proc.wait()
         if proc.stdout is not None:
             proc.stdout.close()
+
+
+def test_server_uses_the_fast_stack_when_installed_and_no_access_log(tmp_path: Path) -> None:
+    import importlib.util
+
+    from app.config import Settings
+    from app.web.server import uvicorn_config
+
+    config = uvicorn_config(Settings(database_url=f"sqlite:///{tmp_path / 'c.db'}"))
+    has = importlib.util.find_spec
+    assert config.http == ("httptools" if has("httptools") else "h11")
+    assert config.loop == ("uvloop" if has("uvloop") else "asyncio")
+    assert config.access_log is False
+    logged = uvicorn_config(Settings(database_url=f"sqlite:///{tmp_path / 'c.db'}", access_log=True))
+    assert logged.access_log is True
+
+
+def test_access_log_setting(monkeypatch: pytest.MonkeyPatch) -> None:
+    from app.config import Settings
+
+    assert Settings().access_log is False
+    monkeypatch.setenv("SPARC_ACCESS_LOG", "1")
+    assert Settings().access_log is True
