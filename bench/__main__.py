@@ -48,8 +48,8 @@ HEADER = """# Benchmarks
 
 What the method is for (the supervisor's workload), how fast the loop runs without a server, and
 what a live server costs under load. Everything between the `<!-- bench:... -->` markers is
-written by `make bench` in one run on the machine below; nothing is estimated. The notes after
-each part are written by hand from those figures.
+written by `make bench` on the machine below (when and at which commit each part ran is in its
+table); nothing is estimated. The notes after each part are written by hand from those figures.
 
 ```
 make bench                                    # every part, about 8 minutes here; writes this file
