@@ -7,6 +7,7 @@ from datetime import UTC, datetime
 from typing import Literal
 
 from fastapi import APIRouter, Query, Response, status
+from pydantic import BaseModel
 
 from app.store import SessionSpec
 from app.web.deps import ManagerDep, SettingsDep, StoreDep
@@ -33,6 +34,15 @@ _ERRORS: dict[int | str, dict[str, object]] = {
     413: {"model": ErrorOut, "description": "request body too large"},
     422: {"model": ErrorOut, "description": "malformed body or value out of range"},
 }
+
+
+def json_response(body: BaseModel, status_code: int = 200) -> Response:
+    """A response model as JSON, serialised once by pydantic.
+
+    Returned as a ``Response``, FastAPI neither validates it again (the model was validated when
+    it was built) nor makes a second thread hop to do so; ``response_model`` still documents it.
+    """
+    return Response(body.model_dump_json(), status_code=status_code, media_type="application/json")
 
 
 def spec_from(body: SessionCreate, *, default_countdown_s: float | None) -> SessionSpec:
@@ -65,9 +75,10 @@ def router() -> APIRouter:
     r = APIRouter(prefix="/api", tags=["api"], responses=_ERRORS)
 
     @r.post("/sessions", status_code=status.HTTP_201_CREATED, response_model=SessionOut)
-    def create_session(body: SessionCreate, manager: ManagerDep, settings: SettingsDep) -> SessionOut:
+    def create_session(body: SessionCreate, manager: ManagerDep, settings: SettingsDep) -> Response:
         """Create a session and make its first proposal (its countdown starts now)."""
-        return session_out(manager.create(spec_from(body, default_countdown_s=settings.countdown_s)))
+        info = manager.create(spec_from(body, default_countdown_s=settings.countdown_s))
+        return json_response(session_out(info), status.HTTP_201_CREATED)
 
     @r.get("/sessions", response_model=list[SessionOut])
     def list_sessions(manager: ManagerDep) -> list[SessionOut]:
@@ -75,37 +86,37 @@ def router() -> APIRouter:
         return [session_out(info) for info in manager.list_sessions()]
 
     @r.get("/sessions/{session_id}", response_model=SessionOut)
-    def get_session(session_id: str, manager: ManagerDep) -> SessionOut:
+    def get_session(session_id: str, manager: ManagerDep) -> Response:
         """One session."""
-        return session_out(manager.get(session_id))
+        return json_response(session_out(manager.get(session_id)))
 
     @r.get("/sessions/{session_id}/proposal", response_model=ProposalOut)
-    def get_proposal(session_id: str, manager: ManagerDep) -> ProposalOut:
+    def get_proposal(session_id: str, manager: ManagerDep) -> Response:
         """The pending proposal and its deadline; 409 when the session is paused or ended."""
-        return proposal_out(manager.proposal(session_id))
+        return json_response(proposal_out(manager.proposal(session_id)))
 
     @r.post("/sessions/{session_id}/decisions", response_model=DecisionOut)
-    def decide(session_id: str, body: DecisionIn, manager: ManagerDep) -> DecisionOut:
+    def decide(session_id: str, body: DecisionIn, manager: ManagerDep) -> Response:
         """Accept (``action`` null or the proposed one) or override the pending proposal."""
         outcome = manager.decide(
             session_id, body.proposal_id, body.action, response_time_ms=body.response_time_ms
         )
-        return decision_out(outcome)
+        return json_response(decision_out(outcome))
 
     @r.post("/sessions/{session_id}/pause", response_model=SessionOut)
-    def pause(session_id: str, manager: ManagerDep) -> SessionOut:
+    def pause(session_id: str, manager: ManagerDep) -> Response:
         """Stop the countdown; the proposal waits."""
-        return session_out(manager.pause(session_id))
+        return json_response(session_out(manager.pause(session_id)))
 
     @r.post("/sessions/{session_id}/resume", response_model=SessionOut)
-    def resume(session_id: str, manager: ManagerDep) -> SessionOut:
+    def resume(session_id: str, manager: ManagerDep) -> Response:
         """Restart the countdown with a fresh deadline."""
-        return session_out(manager.resume(session_id))
+        return json_response(session_out(manager.resume(session_id)))
 
     @r.post("/sessions/{session_id}/end", response_model=SessionOut)
-    def end(session_id: str, manager: ManagerDep) -> SessionOut:
+    def end(session_id: str, manager: ManagerDep) -> Response:
         """End the session for good."""
-        return session_out(manager.end(session_id))
+        return json_response(session_out(manager.end(session_id)))
 
     @r.get(
         "/sessions/{session_id}/steps",

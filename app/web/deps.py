@@ -25,36 +25,44 @@ class Services:
     manager: LiveManager
 
 
-def get_services(request: Request) -> Services:
-    """The app's services (made in the lifespan)."""
+# The dependencies are ``async def``: they only look up attributes, and FastAPI would run a plain
+# ``def`` dependency in its thread pool, one thread hop per dependency per request.
+
+
+def _services(request: Request) -> Services:
     services: Services | None = getattr(request.app.state, "services", None)
     if services is None:
         raise RuntimeError("the app's lifespan has not run: use TestClient as a context manager")
     return services
 
 
-def get_manager(request: Request) -> LiveManager:
+async def get_services(request: Request) -> Services:
+    """The app's services (made in the lifespan)."""
+    return _services(request)
+
+
+async def get_manager(request: Request) -> LiveManager:
     """The live-session manager."""
-    return get_services(request).manager
+    return _services(request).manager
 
 
-def get_settings(request: Request) -> Settings:
+async def get_settings(request: Request) -> Settings:
     """The app's settings."""
     settings: Settings = request.app.state.settings
     return settings
 
 
-def get_store(request: Request) -> Store:
+async def get_store(request: Request) -> Store:
     """The store (the one writer)."""
-    return get_services(request).store
+    return _services(request).store
 
 
-def get_broker(request: Request) -> Broker:
+async def get_broker(request: Request) -> Broker:
     """The event broker."""
-    return get_services(request).broker
+    return _services(request).broker
 
 
-def get_templates(request: Request) -> Jinja2Templates:
+async def get_templates(request: Request) -> Jinja2Templates:
     """The Jinja2 environment (autoescaped)."""
     templates: Jinja2Templates = request.app.state.templates
     return templates

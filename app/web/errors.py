@@ -48,15 +48,23 @@ class BodySizeLimit:
         if scope["type"] != "http":
             await self.app(scope, receive, send)
             return
+        declared: int | None = None
         for name, value in scope.get("headers", ()):
             if name == b"content-length":
                 try:
                     declared = int(value)
                 except ValueError:
-                    declared = 0
-                if declared > self.max_bytes:
+                    declared = None
+                if declared is not None and declared > self.max_bytes:
                     await self._refuse(send)
                     return
+            elif name == b"transfer-encoding":
+                declared = None
+                break
+        if declared is not None:
+            # The server reads exactly Content-Length bytes of body: nothing more to watch.
+            await self.app(scope, receive, send)
+            return
         received = 0
         started = refused = False
 
