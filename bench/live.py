@@ -1008,9 +1008,18 @@ def report(
         best = max((c for c in closed if not c.variant), key=lambda c: c.rate)
         rows.append(
             (
-                "closed loop ≥ 1,000 decisions/s",
+                "closed loop over HTTP ≥ 1,000 decisions/s",
                 f"{best.rate:,.0f} (`{best.learner}`, {best.clients} clients)",
                 verdict(best.rate >= 1000),
+            )
+        )
+    if bases:
+        top = max(bases, key=lambda b: b.rate)
+        rows.append(
+            (
+                "in one process (engine + durable store, no HTTP) ≥ 1,000 decisions/s",
+                f"{top.rate:,.0f} (`{top.learner}`)",
+                verdict(top.rate >= 1000),
             )
         )
     lines.append(table(("target", "measured", ""), rows, "lrl"))
