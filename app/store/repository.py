@@ -3,6 +3,11 @@
 :class:`Store` is what the CLI, the live sessions and the web layer call. Every method is
 thread-safe: writes are serialised by a lock (one writer, as SQLite wants; on PostgreSQL it
 keeps the step order per session simple), reads run concurrently.
+
+Steps are group-committed: the steps that threads hand to :meth:`Store.append_step` while
+another commit is under way wait for the writer lock together and are then committed in one
+transaction, one fsync for all of them. Each call still returns only after its step is durable,
+and a step refused by its checks (or failing its writes) fails alone.
 """
 
 from __future__ import annotations
@@ -10,7 +15,7 @@ from __future__ import annotations
 import contextlib
 import threading
 import uuid
-from collections.abc import Iterable, Iterator, Sequence
+from collections.abc import Callable, Iterable, Iterator, Sequence
 from dataclasses import dataclass, field, replace
 from datetime import UTC, datetime
 from typing import Any, Literal, cast
@@ -346,12 +351,34 @@ _CLEAR_PENDING = {
 # -- the store --------------------------------------------------------------------------------
 
 
+class _Job:
+    """One caller's part of a group commit: checks (reads only), then writes."""
+
+    __slots__ = ("check", "done", "error", "result", "what", "write")
+
+    def __init__(
+        self, check: Callable[[Connection], Any], write: Callable[[Connection, Any], Any], what: str
+    ) -> None:
+        self.check = check
+        self.write = write
+        self.what = what
+        self.done = False
+        self.result: Any = None
+        self.error: BaseException | None = None
+
+
 class Store:
     """Sessions and steps in one database; the only writer."""
 
     def __init__(self, db: Database) -> None:
         self.db = db
         self._lock = threading.RLock()
+        # Steps waiting for the writer lock, committed together by whoever gets it (group commit).
+        self._queue: list[_Job] = []
+        self._queue_lock = threading.Lock()
+        #: Transactions committed by group commits, and the steps they carried (for tests, benchmarks).
+        self.group_commits = 0
+        self.grouped_steps = 0
 
     # -- reads ---------------------------------------------------------------------------------
 
@@ -465,23 +492,29 @@ class Store:
                 "p_deadline": _aware(next_pending.deadline, "deadline"),
             }
         intervened = int(bool(record.intervened))
-        with self._write(f"storing step {record.step}") as conn:
+        params = {"sid": session_id, "n_steps": 1, "n_interventions": intervened, **pending}
+
+        def check(conn: Connection) -> SessionInfo:
             info = self._get(conn, session_id)
             self._check_next(info, record.step)
+            return info
+
+        def write(conn: Connection, info: SessionInfo) -> SessionInfo:
             conn.execute(_INSERT_STEP, values)
-            conn.execute(
-                _ADVANCE, {"sid": session_id, "n_steps": 1, "n_interventions": intervened, **pending}
+            conn.execute(_ADVANCE, params)
+            # What the row now holds, without reading it back (this process is the only writer).
+            return replace(
+                info,
+                step_count=info.step_count + 1,
+                interventions=info.interventions + intervened,
+                pending_proposal_id=pending["p_id"],
+                pending_step=pending["p_step"],
+                pending_proposed_at=pending["p_at"],
+                pending_deadline=pending["p_deadline"],
             )
-        # What the row now holds, without reading it back (this process is the only writer).
-        return replace(
-            info,
-            step_count=info.step_count + 1,
-            interventions=info.interventions + intervened,
-            pending_proposal_id=pending["p_id"],
-            pending_step=pending["p_step"],
-            pending_proposed_at=pending["p_at"],
-            pending_deadline=pending["p_deadline"],
-        )
+
+        result: SessionInfo = self._grouped(_Job(check, write, f"storing step {record.step}"))
+        return result
 
     def append_steps(self, session_id: str, records: Iterable[StepRecord]) -> SessionInfo:
         """Store many steps in one transaction (batch runs such as ``sparc simulate --db``)."""
@@ -621,6 +654,50 @@ class Store:
         # takes SQLite's write lock up front, so a transaction never fails half-way as "locked".
         with self._lock, translate_errors(what), self.db.writer.connect() as conn, conn.begin():
             yield conn
+
+    def _grouped(self, job: _Job) -> Any:
+        """Run a job in a transaction shared with every job queued meanwhile: one commit for all.
+
+        The caller returns only once its job is committed (or has failed). Whoever takes the
+        writer lock commits the whole queue; the others find their job done when they get it.
+        """
+        with self._queue_lock:
+            self._queue.append(job)
+        with self._lock:
+            if not job.done:
+                with self._queue_lock:
+                    batch, self._queue = self._queue, []
+                self._commit(batch)
+        if job.error is not None:
+            raise job.error
+        return job.result
+
+    def _commit(self, batch: list[_Job]) -> None:
+        try:
+            try:
+                with translate_errors(batch[0].what), self.db.writer.connect() as conn, conn.begin():
+                    for job in batch:
+                        try:
+                            checked = job.check(conn)
+                        except Exception as exc:  # refused before it wrote anything: only this job fails
+                            job.error = exc
+                            continue
+                        job.result = job.write(conn, checked)
+                self.group_commits += 1
+                self.grouped_steps += sum(1 for job in batch if job.error is None)
+            except Exception as exc:
+                if len(batch) == 1:
+                    batch[0].error, batch[0].result = exc, None
+                    return
+                # Rolled back: commit each job on its own, so that one bad job fails alone.
+                for job in batch:
+                    job.error, job.result = None, None
+                    self._commit([job])
+        finally:
+            for job in batch:
+                if job.error is None and job.result is None:  # interrupted before it committed
+                    job.error = StoreError(f"{job.what}: not committed")
+                job.done = True
 
     @staticmethod
     def _get(conn: Connection, session_id: str) -> SessionInfo:

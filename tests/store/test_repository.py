@@ -246,3 +246,63 @@ def test_delete_session_removes_its_steps(store: Store) -> None:
     store.delete_session(info.id)
     with pytest.raises(SessionNotFound):
         store.get_session(info.id)
+
+
+def test_steps_of_concurrent_sessions_share_commits(store: Store) -> None:
+    import time
+
+    from sqlalchemy import event
+
+    sessions = [store.create_session(SessionSpec(name=f"g{i}", learner="random", seed=i)) for i in range(8)]
+    logs = {info.id: records(10, seed=i) for i, info in enumerate(sessions)}
+    commits: list[object] = []
+
+    def slow_commit(conn: object) -> None:  # a slow disk: the others queue up meanwhile
+        commits.append(conn)
+        time.sleep(0.005)
+
+    event.listen(store.db.engine, "commit", slow_commit)
+    errors: list[BaseException] = []
+
+    def supervise(sid: str) -> None:
+        try:
+            for record in logs[sid]:
+                info = store.append_step(sid, record, proposal_id=f"{sid}:{record.step}")
+                assert info.step_count == record.step + 1  # answered only once committed
+        except BaseException as exc:
+            errors.append(exc)
+
+    try:
+        threads = [threading.Thread(target=supervise, args=(sid,)) for sid in logs]
+        for t in threads:
+            t.start()
+        for t in threads:
+            t.join()
+    finally:
+        event.remove(store.db.engine, "commit", slow_commit)
+    assert errors == []
+    for sid, log in logs.items():
+        assert store.step_records(sid) == log
+        assert store.get_session(sid).step_count == 10
+    assert len(commits) < 80 and store.grouped_steps == 80
+
+
+def test_a_refused_step_in_a_group_fails_alone(store: Store) -> None:
+    from app.store.repository import _Job
+
+    a = store.create_session(SessionSpec(name="a", learner="random"))
+    b = store.create_session(SessionSpec(name="b", learner="random"))
+    good = records(1)[0]
+    ok = _Job(lambda conn: store._get(conn, a.id), lambda conn, info: info, "a")
+    refused = _Job(lambda conn: store._check_next(store._get(conn, b.id), 5), lambda conn, info: info, "b")
+
+    def broken_write(conn: object, info: object) -> object:
+        raise RuntimeError("boom")
+
+    broken = _Job(lambda conn: None, broken_write, "c")
+    store._commit([ok, refused, broken])
+    assert ok.done and ok.error is None and ok.result == a
+    assert isinstance(refused.error, StoreError) and "next one is step 0" in str(refused.error)
+    assert isinstance(broken.error, RuntimeError)
+    # The group was rolled back and its jobs committed one by one: the store still works.
+    assert store.append_step(b.id, good).step_count == 1
