@@ -11,7 +11,7 @@ import asyncio
 import contextlib
 import threading
 from collections import defaultdict
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any, Literal
 
 EventKind = Literal["snapshot", "step", "proposal", "status"]
@@ -28,6 +28,8 @@ class Event:
     seq: int
     kind: EventKind
     data: Any
+    encoded: dict[str, Any] = field(default_factory=dict, compare=False, repr=False)
+    """Filled by whoever serialises the event, so that every stream shares one serialisation."""
 
 
 CLOSED = Event("", -1, "status", None)

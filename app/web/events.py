@@ -13,12 +13,21 @@ from typing import Annotated, Any
 from fastapi import APIRouter, Depends
 from fastapi.concurrency import run_in_threadpool
 from fastapi.sse import EventSourceResponse, ServerSentEvent
+from pydantic import BaseModel
 
 from app.live.broker import CLOSED, Event
 from app.live.manager import LiveManager
 from app.store import SessionInfo
 from app.web.deps import BrokerDep, ManagerDep
-from app.web.schemas import proposal_out, session_out, snapshot_out, step_out
+from app.web.schemas import (
+    ProposalEventOut,
+    StatusEventOut,
+    StepEventOut,
+    proposal_out,
+    session_out,
+    snapshot_out,
+    step_out,
+)
 
 #: How long a browser waits before it reconnects (ms).
 RETRY_MS = 1000
@@ -30,16 +39,25 @@ async def existing_session(session_id: str, manager: ManagerDep) -> SessionInfo:
 
 
 def encode(event: Event) -> ServerSentEvent:
-    """One live event as SSE (JSON data, the kind as the event name, ``seq`` as the id)."""
-    data: Any
+    """One live event as SSE (JSON data, the kind as the event name, ``seq`` as the id).
+
+    Serialised once per event, however many streams follow the session (pydantic's
+    ``model_dump_json``, not FastAPI's generic encoder, which costs ten times more on the loop).
+    """
+    cached = event.encoded.get("sse")
+    if cached is not None:
+        return cached
+    body: BaseModel
     if event.kind == "step":
         step, info = event.data
-        data = {"seq": event.seq, "step": step_out(step), "session": session_out(info)}
+        body = StepEventOut(seq=event.seq, step=step_out(step), session=session_out(info))
     elif event.kind == "proposal":
-        data = {"seq": event.seq, "proposal": proposal_out(event.data)}
+        body = ProposalEventOut(seq=event.seq, proposal=proposal_out(event.data))
     else:
-        data = {"seq": event.seq, "session": session_out(event.data)}
-    return ServerSentEvent(event=event.kind, data=data, id=str(event.seq))
+        body = StatusEventOut(seq=event.seq, session=session_out(event.data))
+    sse = ServerSentEvent(event=event.kind, raw_data=body.model_dump_json(), id=str(event.seq))
+    event.encoded["sse"] = sse
+    return sse
 
 
 async def stream(manager: LiveManager, broker: Any, session_id: str) -> AsyncIterator[ServerSentEvent]:

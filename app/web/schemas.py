@@ -171,6 +171,28 @@ class SnapshotOut(BaseModel):
     history: list[StepOut]
 
 
+class StepEventOut(BaseModel):
+    """A ``step`` event: the executed step and the session after it."""
+
+    seq: int
+    step: StepOut
+    session: SessionOut
+
+
+class ProposalEventOut(BaseModel):
+    """A ``proposal`` event: the new pending proposal."""
+
+    seq: int
+    proposal: ProposalOut
+
+
+class StatusEventOut(BaseModel):
+    """A ``status`` event: the session after a pause, resume or end."""
+
+    seq: int
+    session: SessionOut
+
+
 class ErrorOut(BaseModel):
     detail: Any
 

@@ -123,3 +123,20 @@ def test_shutdown_with_open_streams_is_quick(settings: Settings) -> None:
     assert took < 5, f"shutdown took {took:.1f} s"
     for s in streams:
         s.close()
+
+
+def test_an_event_is_serialised_once_for_every_stream() -> None:
+    from app.live.broker import Event
+    from app.live.views import ProposalView
+    from app.web.events import encode
+
+    state = {"performance": 0.5, "engagement": 0.4, "motivation": 0.3}
+    scores = {"encouragement": 0.1, "waving": 0.2, "proposition": 0.7}
+    p = ProposalView("s:1", 1, state, "waving", scores, 0.8, 1_800_000_000.0, None, None)
+    event = Event("s", 4, "proposal", p)
+    first = encode(event)
+    assert encode(event) is first  # a second stream gets the same serialisation
+    assert first.event == "proposal" and first.id == "4" and first.raw_data is not None
+    data = json.loads(first.raw_data)
+    assert data["seq"] == 4 and data["proposal"]["proposal_id"] == "s:1"
+    assert data["proposal"]["deadline"] is None and data["proposal"]["action"] == "waving"
