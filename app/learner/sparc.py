@@ -20,6 +20,13 @@ has the measurements):
    probabilities; the confidence is the margin between the two best, so it falls both when the
    members disagree and when each is unsure.
 
+A learner trained on earlier children starts a new one with :meth:`SparcLearner.as_prior`
+(``sparc retrain`` saves its models so marked): the decisions so far become *prior* ones, whose
+share of each minibatch shrinks as the new child's decisions accumulate; the input statistics
+count for a few decisions only; the weights are shrunk (the proposals stay, the confidence
+falls) so that they move fast; and surprises are learnt from the new child's decisions only.
+A learner that was never marked does exactly what it did before.
+
 It knows nothing of the supervisor's rule or of the child: only that observations are three
 numbers. The forward and backward passes are written out with torch tensor ops under
 ``torch.no_grad()`` (autograd costs more than the arithmetic at this size); the tests check them
@@ -41,6 +48,31 @@ from app.learner.base import seeded_generator
 torch.set_num_threads(1)
 
 N_INPUTS = 3
+
+
+@dataclass(frozen=True, slots=True)
+class PriorSettings:
+    """How :meth:`SparcLearner.as_prior` treats what was learnt on earlier children.
+
+    Measured in ``docs/learners.md`` ("Starting from earlier children"); not in
+    :class:`SparcConfig`, so a learner's config (and a from-scratch learner) is untouched.
+    """
+
+    strength: float = 20.0
+    """Prior decisions make up ``strength / (strength + new)`` of each regular minibatch, where
+    ``new`` counts the new child's decisions: most of it at first, a few percent after 500."""
+    inputs: int = 10
+    """The input statistics count for at most this many decisions (their mean and deviation are
+    kept), so that they follow the new child's states within a few dozen steps."""
+    shrink: float = 0.3
+    """Weights of both layers and the hidden biases are multiplied by this, the output biases by
+    its square: every logit is scaled by ``shrink ** 2``, so the proposals are unchanged and the
+    confidence falls, and the boundaries move as fast as a fresh network's."""
+
+    def __post_init__(self) -> None:
+        _check("strength", self.strength, float, lambda v: v >= 0, "a non-negative number")
+        _check("inputs", self.inputs, int, lambda v: v > 0, "a positive integer")
+        _check("shrink", self.shrink, float, lambda v: 0 < v <= 1, "a number in (0, 1]")
 
 
 # ---------------------------------------------------------------------------------------------
@@ -225,6 +257,10 @@ class SparcLearner:
         self._low_np, self._span_np = self._low.numpy(), self._span.numpy()
         self._recent_columns = round((c.batch_size - 1) * c.recent_share)
         self._cache: tuple[list[float], int] | None = None
+        # The first ``_prior`` decisions of the replay came from earlier children (as_prior).
+        self._prior = 0
+        self._prior_strength = 0.0
+        self._only_new = False
 
     # -- propose ----------------------------------------------------------------------------
 
@@ -276,8 +312,42 @@ class SparcLearner:
             self.surprises += 1
             updates += c.surprise_updates
         with torch.no_grad():
-            for _ in range(updates):
+            for i in range(updates):
+                # After a surprise, the extra updates learn from the new child's decisions only.
+                self._only_new = self._prior > 0 and i >= updates - c.surprise_updates and predicted != action
                 self._update()
+        self._only_new = False
+
+    # -- a new child -------------------------------------------------------------------------
+
+    @property
+    def prior_decisions(self) -> int:
+        """How many of the kept decisions are prior ones (0 unless :meth:`as_prior` was called)."""
+        return self._prior
+
+    def as_prior(self, settings: PriorSettings | None = None) -> None:
+        """Treat everything learnt so far as prior knowledge for a new child.
+
+        Call it once training on earlier children is over (``sparc retrain`` does): the kept
+        decisions become prior ones, drawn less and less as the new child's accumulate; the
+        input statistics keep their mean and deviation but count for ``settings.inputs``
+        decisions; the weights are shrunk (see :class:`PriorSettings`). Proposals do not change;
+        the confidence falls. Uses no randomness; part of :meth:`state_dict`.
+        """
+        s = settings or PriorSettings()
+        self._prior = self.decisions
+        self._prior_strength = float(s.strength)
+        if self._seen > s.inputs:
+            factor = s.inputs / self._seen
+            self._m2 = [v * factor for v in self._m2]
+            self._seen = s.inputs
+            if self.config.normalise:
+                self._refresh_inputs()
+        p = self.net.params
+        for name in ("w1", "b1", "w2"):
+            p[name].mul_(s.shrink)
+        p["b2"].mul_(s.shrink * s.shrink)
+        self._cache = None
 
     def _grow(self, rows: int) -> None:
         old = self._replay
@@ -319,7 +389,9 @@ class SparcLearner:
     def _minibatch(self) -> tuple[torch.Tensor, torch.Tensor]:
         """Per member: the newest decision, draws from the recent ones and from all (all, while few)."""
         n, k, b = self.decisions, self.config.members, self.config.batch_size
-        if n <= b:
+        if self._prior and n > self._prior:
+            rows = self._prior_minibatch()
+        elif n <= b:
             rows = self._replay[:n].expand(k, n, -1)
         else:
             r = self._recent_columns
@@ -332,6 +404,23 @@ class SparcLearner:
             rows = torch.index_select(self._replay, 0, index.view(-1)).view(k, b, -1)
         rows = self._normalised(rows)
         return rows[..., :N_INPUTS], rows[..., N_INPUTS:]
+
+    def _prior_minibatch(self) -> torch.Tensor:
+        """Per member: the newest decision, then prior ones (a shrinking share), then the new
+        child's: from its recent ones and from all of them, shared as usual."""
+        n, k, b, p = self.decisions, self.config.members, self.config.batch_size, self._prior
+        new = n - p
+        strength = 0.0 if self._only_new else self._prior_strength
+        q = round((b - 1) * strength / (strength + new)) if p else 0
+        r = round((b - 1 - q) * self.config.recent_share)
+        recent_low = max(p, n - 1 - self.config.recent_window)
+        self._low_np[0], self._span_np[0] = n - 1, 0.0
+        self._low_np[1 : q + 1], self._span_np[1 : q + 1] = 0.0, p
+        self._low_np[q + 1 : q + 1 + r], self._span_np[q + 1 : q + 1 + r] = recent_low, n - 1 - recent_low
+        self._low_np[q + 1 + r :], self._span_np[q + 1 + r :] = p, new
+        u = torch.rand((k, b), generator=self._generator, dtype=torch.float64)
+        index = torch.addcmul(self._low, u, self._span).long()
+        return torch.index_select(self._replay, 0, index.view(-1)).view(k, b, -1)
 
     def _update(self) -> None:
         """One Adam step (PyTorch's formulation, no weight decay) on every member at once."""
@@ -376,6 +465,7 @@ class SparcLearner:
             "inputs": {"count": self._seen, "mean": list(self._mean), "m2": list(self._m2)},
             "surprises": self.surprises,
             "generator": self._generator.get_state(),
+            "prior": {"decisions": self._prior, "strength": self._prior_strength},
         }
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
@@ -403,6 +493,9 @@ class SparcLearner:
             self._refresh_inputs()
         self.surprises = int(state["surprises"])
         self._generator.set_state(state["generator"])
+        prior = state.get("prior") or {}  # absent from states saved before as_prior existed
+        self._prior = min(n, int(prior.get("decisions", 0)))
+        self._prior_strength = float(prior.get("strength", 0.0))
 
 
 def _as_input(obs: np.ndarray) -> torch.Tensor:

@@ -4,6 +4,9 @@ The paper's "generic strategy learned from earlier children, then fine-tuned und
 supervision": ``sparc retrain`` picks sessions with the export's filters, trains a fresh learner
 on what the supervisors let run, and saves it with :func:`~app.store.pretrained.save_model`;
 a new session (``SessionSpec.pretrained``) or ``sparc simulate --pretrained`` starts from it.
+A learner that can tell prior knowledge from the new child's (``as_prior``: the sparc learner)
+is returned already marked, so every session started from the saved model fine-tunes on its
+child (``docs/learners.md``, "Starting from earlier children").
 """
 
 from __future__ import annotations
@@ -72,7 +75,11 @@ def train(
     seed: int = 0,
     config: dict[str, Any] | None = None,
 ) -> Any:
-    """A fresh learner trained on ``data``: ``epochs`` passes, each in a seeded random order."""
+    """A fresh learner trained on ``data``: ``epochs`` passes, each in a seeded random order.
+
+    Then, if the learner has ``as_prior`` (sparc), what it learnt is marked as prior knowledge
+    for the new child it will meet.
+    """
     if epochs <= 0:
         raise StoreError(f"epochs must be positive, got {epochs}")
     if learner == "random":
@@ -87,9 +94,12 @@ def train(
     if callable(fit):
         # A learner that trains on a whole data set at once (the sparc learner may).
         fit(data.states, data.actions, epochs=epochs)
-        return model
-    order_rng = np.random.default_rng(seed)
-    for _ in range(epochs):
-        for i in order_rng.permutation(len(data.actions)):
-            model.learn(data.states[i], int(data.actions[i]))
+    else:
+        order_rng = np.random.default_rng(seed)
+        for _ in range(epochs):
+            for i in order_rng.permutation(len(data.actions)):
+                model.learn(data.states[i], int(data.actions[i]))
+    as_prior = getattr(model, "as_prior", None)
+    if callable(as_prior):
+        as_prior()
     return model

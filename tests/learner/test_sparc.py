@@ -7,7 +7,7 @@ import pytest
 import torch
 
 from app.learner import make_learner
-from app.learner.sparc import Ensemble, SparcConfig, SparcLearner
+from app.learner.sparc import Ensemble, PriorSettings, SparcConfig, SparcLearner
 from tests.learner.conftest import accuracy, proposals, round_trip, stream, train
 
 
@@ -186,3 +186,102 @@ def test_through_the_engine_it_needs_few_corrections_on_a_child_it_was_not_tuned
     interventions = [r.intervened for r in records]
     assert sum(interventions) <= 80  # random proposals: about 530
     assert sum(interventions[-200:]) <= 8
+
+
+# -- starting from earlier children (as_prior) --------------------------------------------------
+
+# Computed with the commit before as_prior existed: a learner that is never marked as prior must
+# propose and learn exactly as it did (the figures of docs/learners.md rest on it).
+FROM_SCRATCH_SCORES_AT_400 = (-0.9999802152815391, 0.9695604324340821, -0.9695801347494125)
+FROM_SCRATCH_ENGINE_INTERVENTIONS = 33
+
+
+def test_a_from_scratch_learner_is_unchanged_by_as_prior_existing() -> None:
+    from app.engine import run
+    from app.sim import ChildEnv, get_profile
+    from app.supervisor import ScriptedSupervisor
+
+    made = proposals(make_learner("sparc", seed=7), stream(400, seed=11))
+    assert made[-1].scores == FROM_SCRATCH_SCORES_AT_400
+    p = get_profile("low")
+    sup = ScriptedSupervisor(p.motivation_threshold, p.engagement_threshold)
+    records = run(ChildEnv(p), make_learner("sparc", seed=3), sup, 300, 3)
+    assert sum(r.intervened for r in records) == FROM_SCRATCH_ENGINE_INTERVENTIONS
+
+
+def _pretrained(seed: int = 0) -> SparcLearner:
+    learner = make_learner("sparc", seed=seed)
+    proposals(learner, stream(400, seed=5))  # thresholds 0.5
+    return learner  # type: ignore[return-value]
+
+
+def test_as_prior_keeps_the_proposals_lowers_the_confidence_and_marks_the_replay() -> None:
+    learner = _pretrained()
+    probe = [obs for obs, _ in stream(100, seed=8)]
+    before = [learner.propose(x) for x in probe]
+    inputs = learner.state_dict()["inputs"]
+    rng = learner._generator.get_state()
+    learner.as_prior()
+    after = [learner.propose(x) for x in probe]
+    assert [p.action for p in after] == [p.action for p in before]
+    assert np.mean([p.confidence for p in after]) < np.mean([p.confidence for p in before])
+    assert learner.prior_decisions == 400 and learner.state_dict()["prior"]["strength"] == 20.0
+    now = learner.state_dict()["inputs"]
+    assert now["count"] == 10 and now["mean"] == inputs["mean"]
+    np.testing.assert_allclose(np.array(now["m2"]) / 10, np.array(inputs["m2"]) / 400, rtol=1e-12)
+    assert torch.equal(learner._generator.get_state(), rng)  # no randomness used
+
+
+def test_minibatches_after_as_prior_draw_prior_decisions_less_and_less() -> None:
+    learner = _pretrained()
+    learner.as_prior(PriorSettings(strength=20.0))
+
+    def prior_share() -> float:
+        x, _ = learner._minibatch()
+        raw = x * (1 / learner._scale[:3]) - learner._offset[:3] / learner._scale[:3]
+        prior = learner._replay[:400, :3]
+        drawn = torch.isclose(raw.reshape(-1, 1, 3), prior, atol=1e-5).all(dim=2).any(dim=1)
+        return float(drawn.float().mean())
+
+    shares = []
+    for obs, action in stream(300, seed=9):
+        learner.propose(obs)
+        learner.learn(obs, action)
+        if learner.decisions - 400 in (1, 20, 300):
+            shares.append(prior_share())
+    assert shares[0] > 0.9 and 0.4 < shares[1] < 0.6 and shares[2] < 0.12
+    learner._only_new = True  # what the updates after a surprise draw: the new child's only
+    assert prior_share() == 0.0
+
+
+def test_after_as_prior_it_learns_a_moved_boundary_and_round_trips_bit_for_bit() -> None:
+    from tests.learner.conftest import rule
+
+    learner = _pretrained()
+    learner.as_prior()
+    rng = np.random.default_rng(3)
+    states = rng.random((400, 3), dtype=np.float32)
+    moved = [(s, rule(s, motivation=0.8, engagement=0.3)) for s in states]
+    proposals(learner, moved[:150])
+    restored = SparcLearner(seed=99)
+    restored.load_state_dict(round_trip(learner))
+    assert restored.prior_decisions == 400
+    later = proposals(learner, moved[150:])
+    assert proposals(restored, moved[150:]) == later
+    assert sum(p.action != a for p, (_o, a) in zip(later[-100:], moved[-100:], strict=True)) <= 8
+
+
+def test_a_state_saved_before_as_prior_existed_loads_as_not_prior() -> None:
+    state = _pretrained().state_dict()
+    del state["prior"]
+    learner = SparcLearner()
+    learner.load_state_dict(state)
+    assert learner.prior_decisions == 0
+
+
+@pytest.mark.parametrize(
+    "field, value", [("strength", -1.0), ("inputs", 0), ("shrink", 0.0), ("shrink", 1.5)]
+)
+def test_bad_prior_settings_are_refused(field: str, value: object) -> None:
+    with pytest.raises(ValueError, match=field):
+        PriorSettings(**{field: value})  # type: ignore[arg-type]

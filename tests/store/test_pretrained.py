@@ -103,3 +103,27 @@ def test_pretrained_model_of_another_learner_is_refused(tmp_path: Path) -> None:
     spec = SessionSpec(name="x", learner="random", pretrained=str(path))
     with pytest.raises(StoreError, match="is a 'paper' learner"):
         build_interaction(spec)
+
+
+def test_a_retrained_sparc_model_is_saved_marked_as_prior_and_sessions_from_it_resume(
+    store: Store, tmp_path: Path
+) -> None:
+    run_session(store, SessionSpec(name="h", profile="high", learner="random", seed=0), 150, live=False)
+    data = training_data(store, store.list_sessions())
+    model = train(data, learner="sparc", seed=0)
+    assert model.prior_decisions == len(data.actions) == 150
+    path = save_model(model, tmp_path / "sparc.pt")
+    spec = SessionSpec(name="pre", profile="low", learner="sparc", seed=2, pretrained=str(path))
+    assert build_interaction(spec).learner.prior_decisions == 150  # type: ignore[attr-defined]
+
+    sup = ScriptedSupervisor(0.9, 0.9)
+    reference = build_interaction(spec)
+    expected = [reference.step(sup) for _ in range(30)]
+    info, live = start_session(store, spec)
+    store.append_steps(info.id, [live.step(sup) for _ in range(12)])
+    resumed = resume_interaction(store, info.id)
+    assert resumed.learner.prior_decisions == 150  # type: ignore[attr-defined]
+    store.append_steps(info.id, [resumed.step(sup) for _ in range(18)])
+    assert store.step_records(info.id) == expected
+    # The paper learner keeps no replay: nothing to mark, retrain returns it as trained.
+    assert not hasattr(train(data, learner="paper", seed=0), "as_prior")
