@@ -926,9 +926,10 @@ def report(
     lines.append(
         "The in-process baseline: the same decisions (propose, the rule, `Interaction.decide`, "
         "`Store.append_step`, the next proposal) on a SQLite file with the store's durable "
-        "settings, one session. The live layer commits the step before it answers and writes the "
-        "next pending proposal (`Store.set_pending`) from a writer thread off the request path; the "
-        "last column puts that second commit in line:"
+        "settings, one session, one commit per decision (the live layer commits the step and the "
+        "next pending proposal together, grouping the commits of sessions that wait at once). The "
+        "last column adds a second commit per decision, `Store.set_pending`, as the live layer did "
+        "before it folded the pending proposal into the step's transaction:"
     )
     lines.append("")
     rows = [

@@ -53,11 +53,16 @@ class Task:
     forget_replay: bool = False
     """After pretraining, empty the learner's replay of past decisions (if it has one): the new
     child starts from the pretrained weights only."""
+    as_prior: bool = False
+    """After pretraining, call the learner's own ``as_prior()`` (if it has one): its way of
+    treating what it learnt on earlier children as prior knowledge for a new child."""
 
     @property
     def kind(self) -> str:
-        """``perfect``, ``imperfect``, ``pretrained`` or ``pretrained-weights``: the run's experiment."""
+        """``perfect``, ``imperfect``, ``pretrained``, ``pretrained-weights`` or ``pretrained-prior``."""
         if self.pretrain_steps:
+            if self.as_prior:
+                return "pretrained-prior"
             return "pretrained-weights" if self.forget_replay else "pretrained"
         return "imperfect" if (self.wrong_p or self.miss_p) else "perfect"
 
@@ -100,6 +105,8 @@ def run_task(task: Task) -> Outcome:
             earlier.step(teacher)
     if task.pretrain_steps and task.forget_replay:
         forget_replay(learner)
+    if task.pretrain_steps and task.as_prior:
+        learner.as_prior()
 
     profile = get_profile(task.profile)
     env = ChildEnv(profile)
@@ -225,6 +232,12 @@ def measure(
             for n in replaying
             for s in range(seeds)
         ]
+        with_prior = [n for n in learning if callable(getattr(make_learner(n, seed=0), "as_prior", None))]
+        tasks += [
+            Task("low", n, s, steps, pretrain_steps=steps, as_prior=True)
+            for n in with_prior
+            for s in range(seeds)
+        ]
     # The longest runs first, so that no worker is left with a long one at the end.
     order = sorted(range(len(tasks)), key=lambda i: -(tasks[i].pretrain_steps * 2 + tasks[i].auto_steps))
     by_index = dict(zip(order, pool_map(run_task, [tasks[i] for i in order], jobs=jobs), strict=True))
@@ -317,6 +330,9 @@ def summary(results: Results) -> dict[str, Any]:
             out["pretrained"][n] = {"scratch": _rates(scratch), "pretrained": _rates(pre)}
             if weights:
                 out["pretrained"][n]["weights only"] = _rates(weights)
+            prior = results.runs("pretrained-prior", "low", n)
+            if prior:
+                out["pretrained"][n]["as prior"] = _rates(prior)
     return out
 
 
@@ -417,7 +433,8 @@ def report(results: Results, ctx: Context) -> str:
             "data as they are, with a new `low` child (the same env seed as the from-scratch run), "
             "so it must unlearn that 0.6 is enough motivation and engagement. For a learner that "
             "keeps its past decisions (`sparc`), a third start keeps the pretrained weights but "
-            f"empties that replay. Mean ± sd over {r.seeds} seeds:"
+            "empties that replay, and a fourth calls the learner's own `as_prior()` (if it has one) "
+            f"before the new child. Mean ± sd over {r.seeds} seeds:"
         )
         lines.append("")
         rows = []
@@ -425,6 +442,7 @@ def report(results: Results, ctx: Context) -> str:
             "scratch": "from scratch",
             "pretrained": "pretrained (as it is)",
             "weights only": "pretrained, replay emptied (weights only)",
+            "as prior": "pretrained, then the learner's own `as_prior()`",
         }
         for n, g in s["pretrained"].items():
             for key, label in labels.items():
@@ -592,6 +610,7 @@ def figure_pretrained(results: Results, ctx: Context):
             ("perfect", "-", "from scratch"),
             ("pretrained", "--", "pretrained on high + asymmetric"),
             ("pretrained-weights", ":", "pretrained, replay emptied"),
+            ("pretrained-prior", "-.", "pretrained, as_prior()"),
         ):
             runs = results.runs(kind, "low", n)
             if not runs:
