@@ -231,3 +231,18 @@ def profile_text(fn: Callable[[], Any], *, interval: float = 0.0005, limit: int 
     # Skip pyinstrument's banner; keep the tree's first lines.
     start = next((i for i, ln in enumerate(lines) if ln.lstrip()[:1].isdigit()), 0)
     return "\n".join(lines[start : start + limit])
+
+
+def available(names: Sequence[str]) -> tuple[list[str], dict[str, str]]:
+    """The learners that can be built here, and why the others cannot."""
+    from app.learner import make_learner
+
+    ok, skipped = [], {}
+    for name in names:
+        try:
+            make_learner(name, seed=0)
+        except (ImportError, ValueError) as err:
+            skipped[name] = f"{type(err).__name__}: {err}"
+        else:
+            ok.append(name)
+    return ok, skipped

@@ -22,7 +22,7 @@ from typing import Any
 
 import numpy as np
 
-from bench.common import ROOT, Context, best_of, fmt, profile_text, table, verdict
+from bench.common import ROOT, Context, available, best_of, fmt, profile_text, table, verdict
 
 LEARNERS: tuple[str, ...] = ("paper", "sparc", "random")
 PROFILE = "high"
@@ -243,21 +243,6 @@ def profile_cli(extra: Sequence[str], *, limit: int = 45) -> str:
         return f"(pyinstrument failed: {proc.stderr.strip()[-300:]})"
     tree = [ln for ln in lines[start + 1 :] if ln.strip() and not ln.startswith("To view")]
     return "\n".join(tree[:limit])
-
-
-def available(names: Sequence[str]) -> tuple[list[str], dict[str, str]]:
-    """The learners that can be built here, and why the others cannot."""
-    from app.learner import make_learner
-
-    ok, skipped = [], {}
-    for name in names:
-        try:
-            make_learner(name, seed=0)
-        except (ImportError, ValueError) as err:
-            skipped[name] = f"{type(err).__name__}: {err}"
-        else:
-            ok.append(name)
-    return ok, skipped
 
 
 def _profile_session(learner_name: str, steps: int) -> Callable[[], None]:

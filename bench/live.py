@@ -30,7 +30,7 @@ from typing import Any
 
 import numpy as np
 
-from bench.common import ROOT, Context, Summary, fmt, profile_text, rss_kib, table, verdict
+from bench.common import ROOT, Context, Summary, available, fmt, profile_text, rss_kib, table, verdict
 
 ACTIONS = ("encouragement", "waving", "proposition")
 PROFILES = ("high", "asymmetric", "low")
@@ -724,20 +724,6 @@ def _warm_up(server: Server, learners: Sequence[str]) -> None:
     asyncio.run(go())
 
 
-def available(names: Sequence[str]) -> list[str]:
-    """The learners that can be built here."""
-    from app.learner import make_learner
-
-    ok = []
-    for name in names:
-        try:
-            make_learner(name, seed=0)
-        except (ImportError, ValueError):
-            continue
-        ok.append(name)
-    return ok
-
-
 def run(ctx: Context) -> str:
     """Measure and return the live section."""
     if ctx.quick:
@@ -748,7 +734,7 @@ def run(ctx: Context) -> str:
         paced_plan = [(50, 4.0, 25.0), (200, 1.0, 25.0), (200, 0.4, 25.0)]
         clients_plan, closed_s, base_n, sample = (1, 4, 16), 8.0, 1000, 10
     learner = _learner_for_paced()
-    learners = available(("paper", "sparc", "random"))
+    learners, _skipped = available(("paper", "sparc", "random"))
     paced: list[Paced] = []
     closed: list[Closed] = []
     bases: list[Baseline] = []

@@ -17,7 +17,7 @@ from typing import Any
 
 import numpy as np
 
-from bench.common import Context, pct, pool_map, table, verdict
+from bench.common import Context, available, pct, pool_map, table, verdict
 
 PROFILES: tuple[str, ...] = ("high", "asymmetric", "low")
 LEARNERS: tuple[str, ...] = ("paper", "sparc", "random")
@@ -187,21 +187,6 @@ class Results:
             for o in self.outcomes
             if o.task.kind == kind and o.task.profile == profile and o.task.learner == learner
         ]
-
-
-def available(learners: Sequence[str]) -> tuple[tuple[str, ...], dict[str, str]]:
-    """The learners that can be built here, and why the others cannot."""
-    from app.learner import make_learner
-
-    ok, skipped = [], {}
-    for name in learners:
-        try:
-            make_learner(name, seed=0)
-        except (ImportError, ValueError) as err:
-            skipped[name] = f"{type(err).__name__}: {err}"
-        else:
-            ok.append(name)
-    return tuple(ok), skipped
 
 
 def measure(
