@@ -226,7 +226,7 @@ def measure(
     # The longest runs first, so that no worker is left with a long one at the end.
     order = sorted(range(len(tasks)), key=lambda i: -(tasks[i].pretrain_steps * 2 + tasks[i].auto_steps))
     by_index = dict(zip(order, pool_map(run_task, [tasks[i] for i in order], jobs=jobs), strict=True))
-    return Results(seeds, steps, auto_steps, names, [by_index[i] for i in range(len(tasks))], skipped)
+    return Results(seeds, steps, auto_steps, tuple(names), [by_index[i] for i in range(len(tasks))], skipped)
 
 
 # -- measures ------------------------------------------------------------------------------------
