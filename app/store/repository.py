@@ -579,12 +579,6 @@ class Store:
                 )
             )
 
-    def clear_pending(self, session_id: str) -> None:
-        """Forget the pending proposal (e.g. on pause)."""
-        with self._write("clearing the pending proposal") as conn:
-            self._get(conn, session_id)
-            conn.execute(update(_SESSIONS).where(_SESSIONS.c.id == session_id).values(**_CLEAR_PENDING))
-
     def set_status(self, session_id: str, status: str) -> SessionInfo:
         """Pause, resume or end a session; ending sets ``ended_at`` and is final."""
         if status not in STATUSES:
