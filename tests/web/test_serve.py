@@ -23,12 +23,19 @@ def test_bad_port_is_one_line(capsys: pytest.CaptureFixture[str]) -> None:
 
 
 @pytest.mark.slow
-def test_serve_applies_migrations_and_stops_quickly_with_an_open_stream(
+def test_serve_applies_migrations_and_ends_open_streams_itself_when_it_stops(
     tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
     port = free_port()
     db = tmp_path / "serve.db"
-    env = {**os.environ, "SPARC_PORT": str(port), "SPARC_DATABASE_URL": f"sqlite:///{db}"}
+    # A graceful-shutdown bound far beyond the wait below: the server stops in time only if it
+    # ends the open stream itself, not by waiting it out.
+    env = {
+        **os.environ,
+        "SPARC_PORT": str(port),
+        "SPARC_DATABASE_URL": f"sqlite:///{db}",
+        "SPARC_GRACEFUL_SHUTDOWN_S": "60",
+    }
     # The contract for scripts: a user and a token from the command line (which migrates first).
     assert main(["users", "add", "script", "--role", "trainee", "--db", f"sqlite:///{db}"]) == 0
     assert main(["tokens", "create", "script", "--db", f"sqlite:///{db}"]) == 0
@@ -56,12 +63,16 @@ def test_serve_applies_migrations_and_stops_quickly_with_an_open_stream(
             httpx.Client(timeout=None, headers=auth) as http,
             http.stream("GET", f"{url}/api/sessions/{sid}/events") as r,
         ):
-            next(r.iter_lines())  # the stream is open
-            t0 = time.monotonic()
+            lines = r.iter_lines()
+            next(lines)  # the stream is open
             proc.send_signal(signal.SIGINT)
-            proc.wait(timeout=15)
-            took = time.monotonic() - t0
-        assert took < 6, f"shutdown took {took:.1f} s"
+            rest = list(lines)  # returns when the server has closed the stream
+            returncode = proc.wait(timeout=30)  # a bound, not a measurement: 60 s would fail it
+        assert not any(line.startswith("event: error") for line in rest), rest[-5:]
+        assert returncode in (0, 128 + signal.SIGINT), returncode  # uvicorn re-raises the signal
+        assert proc.stdout is not None
+        log = proc.stdout.read().decode()
+        assert "Traceback" not in log and "Cancel" not in log, log[-2000:]
         assert db.exists()
     finally:
         if proc.poll() is None:
