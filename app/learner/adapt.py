@@ -31,24 +31,64 @@ def mark_prior(learner: Any, decisions: int, s: PriorSettings) -> None:
     p["b2"].mul_(s.shrink * s.shrink)
 
 
-def watch_for_change(learner: Any) -> None:
-    """A run of surprises after a settled spell: the decisions before the run become prior
-    ones, the input statistics short and the weights shrunk (the ``change_*`` knobs)."""
+def watch_for_change(learner: Any, confidence: float) -> None:
+    """A run of surprises after a settled spell (``change_surprises`` of them, or
+    ``change_confident_surprises`` made at a confidence of at least ``change_confident``): the
+    decisions before the run become prior ones, the input statistics short and the weights shrunk."""
     c, now = learner.config, learner.clock
     if c.change_surprises == 0:
         return
     horizon = c.change_window + c.change_gap
     clocks = [t for t in learner._surprise_clocks if now - t < horizon] + [now]
     learner._surprise_clocks = clocks
+    confident = [t for t in learner._confident_clocks if now - t < c.change_window]
+    learner._confident_clocks = confident = confident + ([now] if confidence >= c.change_confident else [])
     run = [t for t in clocks if now - t < c.change_window]
     settled = len(clocks) - len(run) <= c.change_settled * c.change_gap
-    if len(run) < c.change_surprises or not settled or now - learner._last_change < horizon:
+    enough = len(run) >= c.change_surprises or 0 < c.change_confident_surprises <= len(confident)
+    if not enough or not settled or now - learner._last_change < horizon:
         return
     before = learner.decisions - (now - run[0]) - 1
     if before > learner._prior:
         mark_prior(learner, before, PriorSettings(c.change_strength, c.change_inputs, c.change_shrink))
-    learner._last_change, learner._surprise_clocks = now, []
+    restart_watch(learner)
     learner.changes += 1
+
+
+def restart_watch(learner: Any) -> None:
+    """Watch afresh from now: after a change, or :meth:`as_prior` (a new child surprises anyway)."""
+    learner._last_change, learner._surprise_clocks, learner._confident_clocks = learner.clock, [], []
+
+
+def schedule(learner: Any, surprised: bool, due: bool) -> tuple[int, int]:
+    """The updates a decision gets: (after a surprise, regular); more of both for the
+    ``change_boost`` decisions after a detected change."""
+    c = learner.config
+    if learner.changes and learner.clock - learner._last_change < c.change_boost:
+        return (c.change_boost_surprises if surprised else 0), c.updates_per_step
+    return (c.surprise_updates if surprised else 0), (c.updates_per_step if due else 0)
+
+
+def change_state(learner: Any) -> dict[str, Any]:
+    """The change detector's part of ``state_dict``."""
+    return {
+        "clock": learner.clock,
+        "surprises": list(learner._surprise_clocks),
+        "confident": list(learner._confident_clocks),
+        "last": learner._last_change,
+        "count": learner.changes,
+        "superseded": learner.superseded,
+    }
+
+
+def load_change_state(learner: Any, change: dict[str, Any]) -> None:
+    """Restore :func:`change_state` (missing keys: a learner before any change)."""
+    learner.clock = int(change.get("clock", 0))
+    learner._surprise_clocks = [int(t) for t in change.get("surprises", [])]
+    learner._confident_clocks = [int(t) for t in change.get("confident", [])]
+    learner._last_change = int(change.get("last", 0))
+    learner.changes = int(change.get("count", 0))
+    learner.superseded = int(change.get("superseded", 0))
 
 
 def supersede(learner: Any, action: int) -> None:

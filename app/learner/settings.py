@@ -73,6 +73,13 @@ class SparcConfig:
     (0: never): the supervisor's rule is no longer what was learnt. The decisions before the
     window then become *prior* ones, as after :meth:`~app.learner.sparc.SparcLearner.as_prior`
     (a share of each minibatch that shrinks as new decisions accumulate)."""
+    change_confident_surprises: int = 2
+    """A change is also detected when this many of the surprises in the window came at a
+    confidence of at least ``change_confident`` (0: only ``change_surprises`` counts). On a child
+    who does not change, surprises come where the learner is unsure (near a boundary); after a
+    change, where it was sure: this sees a change 2–3 decisions sooner, with no more false alarms."""
+    change_confident: float = 0.99
+    """The confidence from which a surprise counts for ``change_confident_surprises``."""
     change_window: int = 10
     """The window of decisions in which ``change_surprises`` surprises signal a change."""
     change_gap: int = 150
@@ -84,10 +91,15 @@ class SparcConfig:
     """The largest share of surprises in the settled spell before a change."""
     change_strength: float = 0.0
     """The prior strength given to the decisions before a detected change (``PriorSettings``)."""
-    change_inputs: int = 10
+    change_inputs: int = 1
     """After a detected change the input statistics count for this many decisions (``PriorSettings``)."""
     change_shrink: float = 0.3
     """After a detected change the weights are shrunk by this (``PriorSettings``)."""
+    change_boost: int = 500
+    """For this many decisions after a detected change, a regular round after every decision
+    (not every ``update_every``) and ``change_boost_surprises`` updates after a surprise."""
+    change_boost_surprises: int = 32
+    """Updates after a surprise during the ``change_boost`` (``surprise_updates`` otherwise)."""
     supersede_radius: float = 0.0
     """When the executed action surprises the learner, the prior decisions within this distance
     of it (in standardised inputs) that chose another action leave the replay: the new child's
@@ -103,9 +115,16 @@ class SparcConfig:
         for name in ("hidden", "members", "batch_size", "updates_per_step", "update_every", "recent_window"):
             _check(name, getattr(self, name), int, lambda v: v > 0, "a positive integer")
         _check("surprise_updates", self.surprise_updates, int, lambda v: v >= 0, "a non-negative integer")
-        for name in ("change_surprises", "change_gap"):
+        for name in (
+            "change_surprises",
+            "change_gap",
+            "change_boost",
+            "change_boost_surprises",
+            "change_confident_surprises",
+        ):
             _check(name, getattr(self, name), int, lambda v: v >= 0, "a non-negative integer")
         _check("change_window", self.change_window, int, lambda v: v > 0, "a positive integer")
+        _check("change_confident", self.change_confident, float, lambda v: 0 <= v <= 1, "a number in [0, 1]")
         _check("change_settled", self.change_settled, float, lambda v: 0 <= v <= 1, "a number in [0, 1]")
         _check("change_strength", self.change_strength, float, lambda v: v >= 0, "a non-negative number")
         _check("supersede_radius", self.supersede_radius, float, lambda v: v >= 0, "a non-negative number")

@@ -43,7 +43,15 @@ import numpy as np
 import torch
 
 from app.domain import N_ACTIONS, Proposal
-from app.learner.adapt import mark_prior, supersede, watch_for_change
+from app.learner.adapt import (
+    change_state,
+    load_change_state,
+    mark_prior,
+    restart_watch,
+    schedule,
+    supersede,
+    watch_for_change,
+)
 from app.learner.base import as_input, seeded_generator
 from app.learner.ensemble import N_INPUTS, Ensemble
 from app.learner.settings import PriorSettings, SparcConfig
@@ -53,6 +61,12 @@ from app.learner.settings import PriorSettings, SparcConfig
 FORGET_UPDATES = 32
 
 __all__ = ["FORGET_UPDATES", "N_INPUTS", "Ensemble", "PriorSettings", "SparcConfig", "SparcLearner"]
+
+
+def _winner(probs: list[float]) -> tuple[int, float]:
+    """The action of the highest probability, and its margin over the second (in [0, 1])."""
+    ranked = sorted(probs, reverse=True)
+    return max(range(N_ACTIONS), key=probs.__getitem__), min(1.0, max(0.0, ranked[0] - ranked[1]))
 
 
 class SparcLearner:
@@ -77,10 +91,7 @@ class SparcLearner:
         self.surprises = 0
         self.clock = 0
         """Decisions learnt from, ever (the replay may have dropped some)."""
-        self._surprise_clocks: list[int] = []
-        self._last_change = 0
-        self.changes = 0
-        self.superseded = 0
+        load_change_state(self, {})
         # Every past decision, one row each: the raw input, then the one-hot executed action.
         self._replay = torch.zeros((0, N_INPUTS + N_ACTIONS))
         self._grow(256)
@@ -107,7 +118,7 @@ class SparcLearner:
         self._span = torch.zeros(c.batch_size, dtype=torch.float64)
         self._low_np, self._span_np = self._low.numpy(), self._span.numpy()
         self._recent_columns = round((c.batch_size - 1) * c.recent_share)
-        self._cache: tuple[list[float], int] | None = None
+        self._cache: tuple[list[float], int, float] | None = None
         # The first ``_prior`` decisions of the replay came from earlier children (as_prior).
         self._prior = 0
         self._prior_strength = 0.0
@@ -129,49 +140,43 @@ class SparcLearner:
         """
         x = as_input(obs)
         probs = self._mean_probabilities(x)
-        action = max(range(N_ACTIONS), key=probs.__getitem__)
-        ranked = sorted(probs, reverse=True)
-        confidence = min(1.0, max(0.0, ranked[0] - ranked[1]))
-        # learn() on the same observation then knows at once whether it is surprised.
-        self._cache = (x.tolist(), action)
+        action, confidence = _winner(probs)
+        # learn() on the same observation then knows at once whether (and how sure) it is surprised.
+        self._cache = (x.tolist(), action, confidence)
         return Proposal(action, tuple(2.0 * q - 1.0 for q in probs), confidence)
 
     # -- learn -------------------------------------------------------------------------------
 
     def learn(self, obs: np.ndarray, executed_action: int) -> None:
         """Keep the decision, then a few Adam updates on replayed ones (more after a surprise)."""
-        surprised, regular = self._keep(obs, executed_action)
-        c = self.config
-        updates = regular + (c.surprise_updates if surprised else 0)
+        extra, regular = self._keep(obs, executed_action)
         with torch.no_grad():
-            for i in range(updates):
+            for i in range(regular + extra):
                 # After a surprise, the extra updates learn from the new child's decisions only.
-                self._only_new = self._prior > 0 and i >= updates - c.surprise_updates and surprised
+                self._only_new = self._prior > 0 and i >= regular
                 self._update()
         self._only_new = False
 
-    def _keep(self, obs: np.ndarray, executed_action: int) -> tuple[bool, int]:
-        """Keep the decision and watch for a change: whether it surprised, the regular updates due."""
+    def _keep(self, obs: np.ndarray, executed_action: int) -> tuple[int, int]:
+        """Keep the decision and watch for a change: the surprise and the regular updates due."""
         action = int(executed_action)
         if not 0 <= action < N_ACTIONS:
             raise ValueError(f"executed_action must be 0..{N_ACTIONS - 1}, got {executed_action!r}")
         x = as_input(obs)
         cached, self._cache = self._cache, None
         if cached is not None and cached[0] == x.tolist():
-            predicted = cached[1]
+            predicted, confidence = cached[1], cached[2]
         else:
-            probs = self._mean_probabilities(x)
-            predicted = max(range(N_ACTIONS), key=probs.__getitem__)
+            predicted, confidence = _winner(self._mean_probabilities(x))
         self._store(x, action)
         self.clock += 1
-        c = self.config
-        regular = c.updates_per_step if self.decisions % c.update_every == 0 else 0
+        due = self.decisions % self.config.update_every == 0  # before supersede moves the count
         if predicted != action:
             self.surprises += 1
-            watch_for_change(self)
-            if c.supersede_radius > 0 and self._prior:
+            watch_for_change(self, confidence)
+            if self.config.supersede_radius > 0 and self._prior:
                 supersede(self, action)
-        return predicted != action, regular
+        return schedule(self, predicted != action, due)
 
     # -- a new child -------------------------------------------------------------------------
 
@@ -191,7 +196,7 @@ class SparcLearner:
         """
         s = settings or PriorSettings()
         mark_prior(self, self.decisions, s)
-        self._last_change, self._surprise_clocks = self.clock, []  # a new child surprises anyway
+        restart_watch(self)  # a new child surprises anyway
         self._cache = None
 
     # -- forgetting (docs/supervision.md) -----------------------------------------------------
@@ -348,13 +353,7 @@ class SparcLearner:
             },
             "inputs": {"count": self._seen, "mean": list(self._mean), "m2": list(self._m2)},
             "surprises": self.surprises,
-            "change": {
-                "clock": self.clock,
-                "surprises": list(self._surprise_clocks),
-                "last": self._last_change,
-                "count": self.changes,
-                "superseded": self.superseded,
-            },
+            "change": change_state(self),
             "generator": self._generator.get_state(),
             "prior": {"decisions": self._prior, "strength": self._prior_strength},
         }
@@ -383,12 +382,7 @@ class SparcLearner:
         if self.config.normalise and self._seen:
             self._refresh_inputs()
         self.surprises = int(state["surprises"])
-        change = state.get("change") or {}  # absent from states saved before change detection
-        self.clock = int(change.get("clock", n))
-        self._surprise_clocks = [int(t) for t in change.get("surprises", [])]
-        self._last_change = int(change.get("last", 0))
-        self.changes = int(change.get("count", 0))
-        self.superseded = int(change.get("superseded", 0))
+        load_change_state(self, state.get("change") or {"clock": n})  # absent: saved before
         self._generator.set_state(state["generator"])
         prior = state.get("prior") or {}  # absent from states saved before as_prior existed
         self._prior = min(n, int(prior.get("decisions", 0)))
@@ -400,11 +394,11 @@ class SparcLearner:
         """:meth:`learn` without its regular round: keep the decision, take the surprise updates
         at once (the next proposal must not repeat the mistake); return the regular updates owed,
         for :meth:`catch_up` to run after the next proposal."""
-        surprised, regular = self._keep(obs, executed_action)
-        if surprised:
+        extra, regular = self._keep(obs, executed_action)
+        if extra:
             with torch.no_grad():
                 self._only_new = self._prior > 0
-                for _ in range(self.config.surprise_updates):
+                for _ in range(extra):
                     self._update()
             self._only_new = False
         return regular
