@@ -92,6 +92,12 @@ class SparcConfig:
     """When the executed action surprises the learner, the prior decisions within this distance
     of it (in standardised inputs) that chose another action leave the replay: the new child's
     decision supersedes the earlier children's where they disagree, the rest is kept (0: never)."""
+    linear_decisions: int = 300
+    """For this many of a child's first decisions (from the start, :meth:`as_prior` or a detected
+    change) a logistic model fitted on them proposes beside the networks, and the more confident
+    of the two wins where they disagree (``app/learner/linear.py``; 0: never)."""
+    linear_ridge: float = 1e-4
+    """The ridge penalty of that logistic model (on every weight, the inputs scaled to ±5)."""
     beta1: float = 0.9
     """Adam's first-moment decay."""
     beta2: float = 0.999
@@ -103,7 +109,7 @@ class SparcConfig:
         for name in ("hidden", "members", "batch_size", "updates_per_step", "update_every", "recent_window"):
             _check(name, getattr(self, name), int, lambda v: v > 0, "a positive integer")
         _check("surprise_updates", self.surprise_updates, int, lambda v: v >= 0, "a non-negative integer")
-        for name in ("change_surprises", "change_gap"):
+        for name in ("change_surprises", "change_gap", "linear_decisions"):
             _check(name, getattr(self, name), int, lambda v: v >= 0, "a non-negative integer")
         _check("change_window", self.change_window, int, lambda v: v > 0, "a positive integer")
         _check("change_settled", self.change_settled, float, lambda v: 0 <= v <= 1, "a number in [0, 1]")
@@ -111,13 +117,11 @@ class SparcConfig:
         _check("supersede_radius", self.supersede_radius, float, lambda v: v >= 0, "a non-negative number")
         _check("change_inputs", self.change_inputs, int, lambda v: v > 0, "a positive integer")
         _check("change_shrink", self.change_shrink, float, lambda v: 0 < v <= 1, "a number in (0, 1]")
-        for name in ("learning_rate", "init_scale", "eps", "std_floor"):
+        for name in ("learning_rate", "init_scale", "eps", "std_floor", "linear_ridge"):
             _check(name, getattr(self, name), float, lambda v: v > 0, "a positive number")
         _check("recent_share", self.recent_share, float, lambda v: 0 <= v <= 1, "a number in [0, 1]")
         for name in ("beta1", "beta2"):
             _check(name, getattr(self, name), float, lambda v: 0 <= v < 1, "a number in [0, 1)")
-        if not isinstance(self.normalise, bool):
-            raise ValueError(f"normalise must be true or false, got {self.normalise!r}")
         if not isinstance(self.normalise, bool):
             raise ValueError(f"normalise must be true or false, got {self.normalise!r}")
 

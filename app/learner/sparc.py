@@ -2,8 +2,7 @@
 
 What it keeps from the paper: three inputs, one output per action, the executed action as the
 label of each decision (+1 for it, -1 for the others: here the class of a softmax), and
-winner-takes-all. What it adds, each to cut the supervisor's interventions (``docs/learners.md``
-has the measurements):
+winner-takes-all. What it adds, each to cut interventions (``docs/learners.md`` measures them):
 
 1. **Replay of past decisions**, as in the method's later work: every decision is kept; every
    update trains on the newest one plus draws from the recent ones and from all of them, so an
@@ -13,12 +12,11 @@ has the measurements):
    cross-entropy keeps pushing each boundary to the middle between the classes.
 3. **Standardised inputs** (running mean and deviation of the decisions seen): the states a
    supervised child visits gather near the supervisor's boundaries; this spreads them out.
-4. **More updates after a surprise**: when the action that ran is not the one the learner would
-   have proposed, it takes extra updates at once, so the same mistake is not made next step.
-5. **An ensemble** of ``members`` networks, batched with ``torch.baddbmm`` so it costs about one;
-   each member draws its own minibatches. The proposal is the winner of the members' mean
-   probabilities; the confidence is the margin between the two best, so it falls both when the
-   members disagree and when each is unsure.
+4. **More updates after a surprise** (the action that ran is not the one it would have proposed).
+5. **An ensemble** of ``members`` networks batched with ``torch.baddbmm``, each drawing its own
+   minibatches: the proposal is the winner of their mean probabilities, the confidence the
+   margin between the two best (low when the members disagree and when each is unsure).
+6. **A linear path while new to a child** (``linear.py``): a logistic model proposes beside them.
 
 A learner trained on earlier children starts a new one with :meth:`SparcLearner.as_prior`
 (``sparc retrain`` saves its models so marked): the decisions so far become *prior* ones, whose
@@ -28,9 +26,8 @@ falls) so that they move fast; and surprises are learnt from the new child's dec
 A learner that was never marked does exactly what it did before.
 
 It knows nothing of the supervisor's rule or of the child: only that observations are three
-numbers. The forward and backward passes are written out with torch tensor ops under
-``torch.no_grad()`` (autograd costs more than the arithmetic at this size); the tests check them
-against autograd and the update against ``torch.optim.Adam``.
+numbers. The passes are written out with torch ops under ``torch.no_grad()`` (autograd costs
+more than the arithmetic here); the tests check them against autograd and ``torch.optim.Adam``.
 """
 
 from __future__ import annotations
@@ -46,6 +43,7 @@ from app.domain import N_ACTIONS, Proposal
 from app.learner.adapt import mark_prior, supersede, watch_for_change
 from app.learner.base import as_input, seeded_generator
 from app.learner.ensemble import N_INPUTS, Ensemble
+from app.learner.linear import LinearPath, follow, propose
 from app.learner.settings import PriorSettings, SparcConfig
 
 #: Adam updates right after a decision is forgotten (``SparcLearner.forget``): the best of 0, 8,
@@ -112,6 +110,7 @@ class SparcLearner:
         self._prior = 0
         self._prior_strength = 0.0
         self._only_new = False
+        self._linear = LinearPath(c.linear_ridge)
 
     # -- propose ----------------------------------------------------------------------------
 
@@ -134,6 +133,7 @@ class SparcLearner:
         confidence = min(1.0, max(0.0, ranked[0] - ranked[1]))
         # learn() on the same observation then knows at once whether it is surprised.
         self._cache = (x.tolist(), action)
+        probs, action, confidence = propose(self, x, probs, action, confidence)
         return Proposal(action, tuple(2.0 * q - 1.0 for q in probs), confidence)
 
     # -- learn -------------------------------------------------------------------------------
@@ -171,6 +171,7 @@ class SparcLearner:
             watch_for_change(self)
             if c.supersede_radius > 0 and self._prior:
                 supersede(self, action)
+        follow(self)
         return predicted != action, regular
 
     # -- a new child -------------------------------------------------------------------------
@@ -357,6 +358,7 @@ class SparcLearner:
             },
             "generator": self._generator.get_state(),
             "prior": {"decisions": self._prior, "strength": self._prior_strength},
+            "linear": self._linear.state_dict(),
         }
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
@@ -393,6 +395,7 @@ class SparcLearner:
         prior = state.get("prior") or {}  # absent from states saved before as_prior existed
         self._prior = min(n, int(prior.get("decisions", 0)))
         self._prior_strength = float(prior.get("strength", 0.0))
+        self._linear.load_state_dict(state.get("linear"))
 
     # -- deferred regular rounds (issue 15, docs/scaling.md) ----------------------------------
 

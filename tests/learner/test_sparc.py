@@ -209,7 +209,8 @@ def test_a_from_scratch_learner_is_unchanged_by_as_prior_existing() -> None:
     assert made[-1].scores == pytest.approx(FROM_SCRATCH_SCORES_AT_400, abs=1e-2)
     p = get_profile("low")
     sup = ScriptedSupervisor(p.motivation_threshold, p.engagement_threshold)
-    records = run(ChildEnv(p), make_learner("sparc", seed=3), sup, 300, 3)
+    # The networks alone (the linear path proposes over the first 300: tests/learner/test_linear.py).
+    records = run(ChildEnv(p), make_learner("sparc", seed=3, linear_decisions=0), sup, 300, 3)
     assert sum(r.intervened for r in records) in FROM_SCRATCH_ENGINE_INTERVENTIONS
 
 

@@ -1,0 +1,145 @@
+"""A linear path beside the sparc learner's networks: an online multinomial logistic model.
+
+A supervisor's rule of thresholds is, to a first approximation, linear in the inputs: a logistic
+model fitted to convergence on a few dozen decisions draws its three regions nearly right, where
+the networks, a few Adam steps per decision, are still far from it. So while the learner is new
+to a child (the first ``SparcConfig.linear_decisions`` of its decisions, counted from the start,
+:meth:`~app.learner.sparc.SparcLearner.as_prior` or a detected change) both propose, and where
+they disagree the proposal is the more confident one's (the margin between its two best
+probabilities). The networks learn exactly as without it: their surprises are their own.
+
+The model: ``softmax(W x + b)`` on the raw inputs, centred at 0.5 and scaled by ``SCALE``,
+fitted by Newton's method (with a backtracking line search) on the ridge-penalised
+cross-entropy of the child's decisions, warm-started from the last fit: ``ITERATIONS`` Newton
+steps after each decision it got wrong, and every ``REFIT_EVERY`` decisions. numpy, float64,
+no randomness: the same decisions give the same model, so a restored learner continues bit for bit.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from app.domain import N_ACTIONS
+
+N_FEATURES = 4  # three inputs and a constant
+_DIAGONAL = np.arange(N_ACTIONS)
+SCALE = 10.0
+"""Inputs enter as ``(x - 0.5) * SCALE``: the boundaries the rule draws need weights of a few
+tens, which Newton's method reaches in a few steps from zero."""
+ITERATIONS = 3
+"""Newton steps per fit (warm-started: the fit moves little per decision)."""
+REFIT_EVERY = 10
+"""A decision the model got right is refitted on only every this many decisions (a mistake at once)."""
+
+
+class LinearPath:
+    """The logistic model of the decisions since ``start`` (the first decision of this child)."""
+
+    def __init__(self, ridge: float) -> None:
+        self.ridge = ridge
+        self.theta = np.zeros((N_FEATURES, N_ACTIONS))
+        self.start = 0
+
+    def probabilities(self, x: np.ndarray) -> np.ndarray:
+        """The three probabilities at one input."""
+        z = _features(x.reshape(1, -1)) @ self.theta
+        e = np.exp(z[0] - z.max())
+        return e / e.sum()
+
+    def fit(self, states: np.ndarray, actions: np.ndarray, start: int) -> None:
+        """A few Newton steps on the decisions ``states``/``actions`` (a new ``start``: from zero)."""
+        if start != self.start:
+            self.theta, self.start = np.zeros((N_FEATURES, N_ACTIONS)), start
+        f = _features(states)
+        y = np.zeros((len(actions), N_ACTIONS))
+        y[np.arange(len(actions)), actions] = 1.0
+        for _ in range(ITERATIONS):
+            self.theta = _newton_step(f, y, self.theta, self.ridge)
+
+    def state_dict(self) -> dict[str, Any]:
+        """The weights (float64, as a nested list) and the first decision they were fitted from."""
+        return {"theta": self.theta.tolist(), "start": self.start}
+
+    def load_state_dict(self, state: dict[str, Any] | None) -> None:
+        """Restore :meth:`state_dict`'s output (``None``: a state saved before the linear path)."""
+        if state is None:
+            self.theta, self.start = np.zeros((N_FEATURES, N_ACTIONS)), 0
+            return
+        self.theta = np.asarray(state["theta"], dtype=np.float64).reshape(N_FEATURES, N_ACTIONS)
+        self.start = int(state["start"])
+
+
+def propose(
+    learner: Any, x: Any, net: list[float], action: int, confidence: float
+) -> tuple[list[float], int, float]:
+    """The learner's proposal with the linear path's, while it is new to the child."""
+    first, path = learner._prior, learner._linear
+    if learner.decisions - first >= learner.config.linear_decisions or path.start != first:
+        return net, action, confidence  # too late, or not yet fitted on this child
+    return combine(net, action, confidence, learner._linear.probabilities(x.numpy()))
+
+
+def follow(learner: Any) -> None:
+    """Refit the linear path on the child's decisions after a new one, while it proposes."""
+    n, first, path = learner.decisions, learner._prior, learner._linear
+    if not 0 < n - first < learner.config.linear_decisions:
+        return
+    rows = learner._replay_np[first:n]
+    newest = rows[-1]
+    right = int(path.probabilities(newest[:3]).argmax()) == int(newest[3:].argmax())
+    if path.start == first and right and (n - first) % REFIT_EVERY:
+        return  # it was right and the fit moves little: refit on a mistake or now and then
+    path.fit(rows[:, :3], rows[:, 3:].argmax(axis=1), first)
+
+
+def combine(
+    net: list[float], net_action: int, confidence: float, linear: np.ndarray
+) -> tuple[list[float], int, float]:
+    """The more confident of the two where they disagree: probabilities, action, confidence."""
+    action = int(linear.argmax())
+    ranked = np.sort(linear)
+    margin = float(ranked[-1] - ranked[-2])
+    if action != net_action and margin > confidence:
+        return [float(q) for q in linear], action, min(1.0, margin)
+    return net, net_action, confidence
+
+
+def _features(states: np.ndarray) -> np.ndarray:
+    x = (np.asarray(states, dtype=np.float64).reshape(-1, 3) - 0.5) * SCALE
+    return np.hstack([x, np.ones((len(x), 1))])
+
+
+def _objective(f: np.ndarray, y: np.ndarray, theta: np.ndarray, ridge: float) -> float:
+    z = f @ theta
+    top = z.max(axis=1)
+    log_sum = top + np.log(np.exp(z - top[:, None]).sum(axis=1))
+    return float((log_sum - (z * y).sum(axis=1)).sum() + 0.5 * ridge * (theta * theta).sum())
+
+
+def _newton_step(f: np.ndarray, y: np.ndarray, theta: np.ndarray, ridge: float) -> np.ndarray:
+    """One damped Newton step: the step is halved until the objective falls enough (Armijo)."""
+    z = f @ theta
+    top = z.max(axis=1, keepdims=True)
+    p = np.exp(z - top)
+    total = p.sum(axis=1, keepdims=True)
+    p /= total
+    start = float((top + np.log(total)).sum() - (z * y).sum() + 0.5 * ridge * (theta * theta).sum())
+    grad = f.T @ (p - y) + ridge * theta
+    # The Hessian of the cross-entropy in (feature, class) order: sum over decisions of
+    # (diag(p) - p p^T) ⊗ f f^T, plus the ridge.
+    w = -p[:, :, None] * p[:, None, :]
+    w[:, _DIAGONAL, _DIAGONAL] += p
+    fw = (f[:, :, None] * w.reshape(len(f), 1, -1)).reshape(len(f), -1)  # (n, f·a·b)
+    hessian = (f.T @ fw).reshape(N_FEATURES, N_FEATURES, N_ACTIONS, N_ACTIONS)
+    hessian = hessian.transpose(1, 2, 0, 3).reshape(N_FEATURES * N_ACTIONS, -1)
+    hessian[np.diag_indices_from(hessian)] += ridge
+    step = np.linalg.solve(hessian, grad.reshape(-1)).reshape(theta.shape)
+    slope = float((grad * step).sum())  # the Newton decrement, squared
+    if slope < 1e-9:
+        return theta  # converged: nothing a step could gain
+    a = 1.0
+    while a > 1e-4 and _objective(f, y, theta - a * step, ridge) > start - 1e-4 * a * slope:
+        a *= 0.5
+    return theta - a * step
