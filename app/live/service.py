@@ -109,7 +109,7 @@ class LiveService:
     def owner(self, session_id: str) -> str | None:
         """Who created the session (from memory if it is live); :class:`SessionNotFound` if none."""
         live = self.registry.get(session_id)
-        return live.info.owner if live is not None else self.store.get_session(session_id).owner
+        return live.owner if live is not None else self.store.get_session(session_id).owner
 
     def list_sessions(
         self, *, owner: str | None = None, limit: int | None = None, offset: int = 0, **filters: Any

@@ -147,6 +147,11 @@ class LiveSession:
     def status(self) -> Status:
         return self._info.status
 
+    @property
+    def owner(self) -> str | None:
+        """Who created the session (never changes; read without the lock)."""
+        return self._info.owner
+
     # -- proposals ---------------------------------------------------------------------------
 
     def make_proposal(self, now: datetime) -> PendingProposal:

@@ -75,7 +75,10 @@ def identify(services: Services, request: Request) -> Principal | None:
     token = _bearer(request)
     if token is not None:
         user = services.accounts.user_for_token(token)
-        return None if user is None else Principal(user, "token")
+        if user is None:
+            return None
+        services.tokens.put(token, user)  # believed a short while without the read (principals.py)
+        return Principal(user, "token")
     session = services.accounts.web_session(request.cookies.get(COOKIE))
     return None if session is None else Principal(session.user, "cookie", session.csrf_token)
 
@@ -83,6 +86,10 @@ def identify(services: Services, request: Request) -> Principal | None:
 def check_ownership(services: Services, principal: Principal, session_id: str, method: str) -> None:
     """Raise unless the principal may touch the session this way (404 hides others' sessions)."""
     owner = services.live.owner(session_id)  # raises SessionNotFound for a missing one
+    _may_touch(principal, owner, session_id, method)
+
+
+def _may_touch(principal: Principal, owner: str | None, session_id: str, method: str) -> None:
     if owner == principal.user.username:
         return
     if principal.may(Permission.READ_ALL):
@@ -97,6 +104,23 @@ def _who(services: Services, request: Request) -> Principal | None:
     session_id = request.path_params.get("session_id")
     if principal is not None and session_id is not None:
         check_ownership(services, principal, str(session_id), request.method)
+    return principal
+
+
+def _quick(services: Services, request: Request) -> Principal | None:
+    """The principal without blocking, or ``None`` when it takes the database: a token checked
+    lately (:mod:`app.web.principals`) for a session in memory (or a route without one)."""
+    token = _bearer(request)
+    user = services.tokens.get(token) if token else None
+    if user is None:
+        return None
+    principal = Principal(user, "token")
+    session_id = request.path_params.get("session_id")
+    if session_id is not None:
+        live = services.live.registry.get(str(session_id))
+        if live is None:  # not in memory: its owner is in the database
+            return None
+        _may_touch(principal, live.owner, str(session_id), request.method)
     return principal
 
 
@@ -131,7 +155,8 @@ async def check_csrf(request: Request, principal: Principal) -> None:
 
 async def _principal(request: Request) -> Principal | None:
     services = services_of(request)
-    principal = await run_in_threadpool(_who, services, request)
+    # A script's kept token for a session in memory is checked here; else one hop to a thread.
+    principal = _quick(services, request) or await run_in_threadpool(_who, services, request)
     if principal is not None:
         await check_csrf(request, principal)
         request.state.principal = principal

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Annotated
 
 from fastapi import Depends, Request
@@ -14,6 +14,7 @@ from app.live.broker import Broker
 from app.live.service import LiveService
 from app.store import Store
 from app.studies.service import StudyService
+from app.web.principals import TokenCache
 
 
 @dataclass(slots=True)
@@ -26,6 +27,8 @@ class Services:
     live: LiveService
     accounts: AccountService
     studies: StudyService
+    tokens: TokenCache = field(default_factory=TokenCache)
+    """API tokens checked lately (:mod:`app.web.principals`)."""
 
 
 # The dependencies are ``async def``: they only look up attributes, and FastAPI would run a plain
