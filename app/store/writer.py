@@ -3,10 +3,16 @@
 Callers hand a job (a function of a connection) to :meth:`Writer.submit` and wait on its future.
 The thread takes the first job, drains whatever else has queued meanwhile and runs them all in one
 transaction: one commit, one fsync, for as many decisions as arrived together (a group commit, as
-datasette's write thread does it). Each job of a batch of several runs in a savepoint, so one that
-fails is rolled back alone and raises in its caller; the others commit. A future resolves only
-after the commit, so an acknowledged write is durable; if the commit itself fails, every job of the
-batch gets the error and nothing of it was written.
+datasette's write thread does it). A future resolves only after the commit, so an acknowledged
+write is durable.
+
+No savepoint per job (they cost about a quarter of an append: ``docs/scaling.md``): when a job of
+a group fails, or the group's commit does, the whole transaction is rolled back and every job of
+the group is run again in a transaction of its own, in the same order. So one bad job fails alone
+and raises in its caller, and never takes another's decision with it; a commit that fails by
+itself (a lost disk) fails each job. A job may therefore run twice: it must only touch the
+connection it is given (every job of the store is a pure function of its arguments and the
+database).
 """
 
 from __future__ import annotations
@@ -53,6 +59,9 @@ class Writer:
         self._queue: queue.SimpleQueue[Any] = queue.SimpleQueue()
         self._closed = False
         self._lock = threading.Lock()
+        self._conn: Connection | None = None
+        """The thread's own connection, kept between transactions (a checkout and the pool's reset
+        rollback per transaction cost more than the transaction's statements); dropped on an error."""
         self.batches = 0
         """Transactions committed (for tests and benchmarks: how many writes shared a commit)."""
         self._thread = threading.Thread(target=self._loop, name=name, daemon=True)
@@ -83,6 +92,12 @@ class Writer:
     # -- the thread ----------------------------------------------------------------------------
 
     def _loop(self) -> None:
+        try:
+            self._drain()
+        finally:
+            self._drop()
+
+    def _drain(self) -> None:
         while True:
             first = self._queue.get()
             if first is _STOP:
@@ -102,35 +117,56 @@ class Writer:
                 return
 
     def _commit(self, batch: list[_Job]) -> None:
-        results: list[tuple[_Job, Any, BaseException | None]] = []
-        try:
-            with translate_errors(batch[0].what), self._engine.connect() as conn, conn.begin():
-                if len(batch) == 1:  # alone in its transaction: its failure rolls back only itself
-                    results.append((batch[0], batch[0].run(conn), None))
-                else:
-                    for job in batch:
-                        results.append(self._in_savepoint(conn, job))
-                if self._before_commit is not None:
-                    self._before_commit()
-            self.batches += 1
-        except BaseException as exc:  # the commit (or a lone job) failed: nothing was written
-            for job in batch:
-                _settle(job.future, None, exc)
+        if len(batch) == 1:
+            self._alone(batch[0])
             return
-        for job, result, error in results:
-            _settle(job.future, result, error)
+        try:
+            with translate_errors(batch[0].what):
+                conn = self._connection()
+                with conn.begin():
+                    results = [job.run(conn) for job in batch]
+                    if self._before_commit is not None:
+                        self._before_commit()
+        except BaseException as exc:
+            # Rolled back whole: each job again on its own, so a bad one fails alone.
+            self._drop()
+            log.debug("a group of %d writes failed (%s): each again alone", len(batch), exc)
+            for job in batch:
+                self._alone(job)
+            return
+        self.batches += 1
+        for job, result in zip(batch, results, strict=True):
+            _settle(job.future, result, None)
 
-    @staticmethod
-    def _in_savepoint(conn: Connection, job: _Job) -> tuple[_Job, Any, BaseException | None]:
-        savepoint = conn.begin_nested()
+    def _alone(self, job: _Job) -> None:
+        """One job in its own transaction; its future gets the result once committed, or the error."""
         try:
             with translate_errors(job.what):
-                result = job.run(conn)
-        except Exception as exc:
-            savepoint.rollback()
-            return job, None, exc
-        savepoint.commit()
-        return job, result, None
+                conn = self._connection()
+                with conn.begin():
+                    result = job.run(conn)
+                    if self._before_commit is not None:
+                        self._before_commit()
+        except BaseException as exc:  # the job or its commit failed: nothing of it was written
+            self._drop()
+            _settle(job.future, None, exc)
+            return
+        self.batches += 1
+        _settle(job.future, result, None)
+
+    def _connection(self) -> Connection:
+        if self._conn is None:
+            self._conn = self._engine.connect()
+        return self._conn
+
+    def _drop(self) -> None:
+        """Close the connection (after an error it may be broken; the next transaction opens one)."""
+        conn, self._conn = self._conn, None
+        if conn is not None:
+            try:
+                conn.close()
+            except Exception:  # a broken connection may fail to close: it is gone either way
+                log.debug("closing the writer's connection failed", exc_info=True)
 
 
 def _settle(future: Future[Any], result: Any, error: BaseException | None) -> None:

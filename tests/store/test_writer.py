@@ -135,3 +135,85 @@ def test_close_finishes_the_queue_then_refuses(database: Database) -> None:
         assert stored(database) == list(range(10))
     finally:
         _META.drop_all(database.engine)
+
+
+def hold(writer: Writer):  # type: ignore[no-untyped-def]
+    """Keep the writer busy with job 0 until the returned function is called: what is submitted
+    meanwhile queues up and forms one group."""
+    started, go = threading.Event(), threading.Event()
+
+    def job(conn: Connection) -> int:
+        started.set()
+        go.wait(10)
+        return put(0)(conn)  # type: ignore[no-any-return]
+
+    future = writer.submit(job, "first")
+    assert started.wait(10)
+
+    def release() -> int:
+        go.set()
+        return future.result()  # type: ignore[no-any-return]
+
+    return release
+
+
+def test_a_group_whose_commit_fails_once_is_committed_job_by_job(writer: Writer, database: Database) -> None:
+    commits: list[int] = []
+
+    def refuse_a_group(conn: object) -> None:
+        commits.append(1)
+        if len(commits) == 2:  # job 0's commit, then the group's: that one fails
+            raise RuntimeError("a passing failure")
+
+    event.listen(database.engine, "commit", refuse_a_group)
+    try:
+        release = hold(writer)
+        group = [writer.submit(put(i), f"job {i}") for i in range(1, 6)]
+        assert release() == 0
+        assert [f.result() for f in group] == [1, 2, 3, 4, 5]  # none lost with the group
+    finally:
+        event.remove(database.engine, "commit", refuse_a_group)
+    assert len(commits) == 2 + 5 and stored(database) == [0, 1, 2, 3, 4, 5]
+
+
+def test_a_group_whose_commits_all_fail_fails_every_job(writer: Writer, database: Database) -> None:
+    commits: list[int] = []
+
+    def refuse(conn: object) -> None:
+        commits.append(1)
+        if len(commits) > 1:  # job 0 commits; the group, and then each of its jobs alone, do not
+            raise RuntimeError("the disk is gone")
+
+    event.listen(database.engine, "commit", refuse)
+    try:
+        release = hold(writer)
+        group = [writer.submit(put(i), f"job {i}") for i in range(1, 4)]
+        assert release() == 0
+        for f in group:
+            with pytest.raises(RuntimeError, match="disk is gone"):
+                f.result()
+    finally:
+        event.remove(database.engine, "commit", refuse)
+    assert len(commits) == 1 + 1 + 3 and stored(database) == [0]
+
+
+def test_the_jobs_of_a_group_with_a_bad_one_run_again_in_order(writer: Writer, database: Database) -> None:
+    runs: list[str] = []
+
+    def job(name: str, i: int):  # type: ignore[no-untyped-def]
+        def run(conn: Connection) -> str:
+            runs.append(name)
+            conn.execute(insert(_ITEMS).values(id=i, text=name))
+            return name
+
+        return run
+
+    release = hold(writer)
+    futures = [writer.submit(job(n, i), n) for n, i in (("a", 1), ("bad", 1), ("c", 2))]
+    assert release() == 0
+    assert futures[0].result() == "a" and futures[2].result() == "c"
+    with pytest.raises(StoreError, match="bad"):
+        futures[1].result()
+    assert runs == ["a", "bad", "a", "bad", "c"]  # the group up to its failure, then one by one
+    with database.engine.connect() as conn:
+        assert {i: t for i, t in conn.execute(select(_ITEMS.c.id, _ITEMS.c.text))} == {0: "x", 1: "a", 2: "c"}
