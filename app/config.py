@@ -30,8 +30,9 @@ class Settings(BaseSettings):
     history_steps: int = Field(default=400, ge=10, le=100_000)
     """How many recent steps a live page's first snapshot carries for its charts."""
     decision_workers: int = Field(default=8, ge=1, le=256)
-    """Threads that run time-outs and reload running sessions at start (requests run in FastAPI's
-    own thread pool; torch and database work never run on the event loop)."""
+    """Threads that run decisions, time-outs and the deferred replay rounds, and reload running
+    sessions at start (other requests run in FastAPI's own thread pool; torch and database work
+    never run on the event loop)."""
     access_log: bool = False
     """One log line per request (uvicorn's access log); off by default: it costs CPU per decision."""
 

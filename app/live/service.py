@@ -12,10 +12,11 @@ from __future__ import annotations
 
 import contextlib
 import logging
-from concurrent.futures import ThreadPoolExecutor
-from dataclasses import dataclass, replace
+from collections.abc import Callable
+from concurrent.futures import Future, ThreadPoolExecutor
+from dataclasses import replace
 from datetime import UTC, datetime
-from typing import Any
+from typing import Any, TypeVar
 
 from app.domain import Action, Condition, Decision, SessionSpec, Status
 from app.engine import StepRecord
@@ -27,26 +28,17 @@ from app.live.loading import rebuild
 from app.live.registry import Registry
 from app.live.rounds import settle_later
 from app.live.session import Exclusion, LiveSession, Outcome, PendingProposal, judge_repeat, step_of
+from app.live.snapshot import Snapshot
 from app.live.timer import DeadlineTimer
 from app.sessions.build import prior_sessions, start_session
 from app.sessions.model_files import ModelShelf
 from app.store import InvalidSpec, SessionInfo, StepNotRun, StorageUnavailable, Store, StoreError
 
 log = logging.getLogger(__name__)
+T = TypeVar("T")
 
 #: The longest reason an exclusion may give.
 REASON_MAX = 500
-
-
-@dataclass(frozen=True, slots=True)
-class Snapshot:
-    """Everything a page needs to draw a session from scratch, as of event ``seq``."""
-
-    seq: int
-    session: SessionInfo
-    proposal: PendingProposal | None
-    history: list[StepRecord]
-    server_time: datetime
 
 
 class LiveService:
@@ -87,6 +79,10 @@ class LiveService:
         self._timer.start()
         for info in self.store.list_sessions(status=Status.RUNNING):
             self._executor.submit(self._warm, info.id)
+
+    def submit(self, fn: Callable[..., T], /, *args: Any, **kwargs: Any) -> Future[T]:
+        """Run ``fn`` on one of the live workers (the web layer's one hop per decision)."""
+        return self._executor.submit(fn, *args, **kwargs)
 
     def stop(self) -> None:
         """Stop the timer and the workers, close every event stream."""

@@ -1,13 +1,15 @@
 """The JSON API: sessions, proposals, decisions, pause/resume/end, the step log, models, accounts.
 
 Handlers are ``def``: FastAPI runs them in worker threads (the live layer blocks on the database
-and torch). Each one parses, calls a service, and returns the response model, serialised once
+and torch); the decision, the hot path, is ``async def`` and makes its one hop to a live worker
+itself. Each one parses, calls a service, and returns the response model, serialised once
 (:func:`json_response`). Who may call what is checked once, by the router's dependency
 (:mod:`app.web.auth`); each route declares the permission it needs with ``allow``.
 """
 
 from __future__ import annotations
 
+import asyncio
 import json
 from typing import Annotated, Literal
 
@@ -116,16 +118,22 @@ def get_proposal(session_id: str, live: LiveDep) -> Response:
 
 
 @router.post("/sessions/{session_id}/decisions", response_model=DecisionOut, dependencies=SUPERVISE)
-def decide(session_id: str, body: DecisionIn, user: UserDep, live: LiveDep) -> Response:
+async def decide(session_id: str, body: DecisionIn, user: UserDep, live: LiveDep) -> Response:
     """Accept (``action`` null or the proposed one) or override the pending proposal."""
-    outcome = live.decide(
-        session_id,
-        body.proposal_id,
-        body.action,
-        response_time_ms=body.response_time_ms,
-        decided_by=user.user.username,
-    )
-    return json_response(DecisionOut.of(outcome))
+
+    def run() -> Response:
+        outcome = live.decide(
+            session_id,
+            body.proposal_id,
+            body.action,
+            response_time_ms=body.response_time_ms,
+            decided_by=user.user.username,
+        )
+        return json_response(DecisionOut.of(outcome))
+
+    # ``async def`` with one hop to a live worker: a plain ``def`` route would make the same hop
+    # through anyio's thread pool, whose queue costs more per request (docs/scaling.md, section 2).
+    return await asyncio.wrap_future(live.submit(run))
 
 
 @router.post("/sessions/{session_id}/pause", response_model=SessionOut, dependencies=SUPERVISE)

@@ -31,7 +31,8 @@ from pydantic import BaseModel
 
 from app.domain import ACTION_NAMES, Permission
 from app.live.broker import CLOSED, Broker, Event
-from app.live.service import LiveService, Snapshot
+from app.live.service import LiveService
+from app.live.snapshot import Snapshot
 from app.store import SessionInfo
 from app.web.auth import allow, api_user, page_user
 from app.web.coaching_views import coach_line

@@ -16,7 +16,7 @@ from pydantic import ValidationError
 
 from app.domain import COUNTDOWN_MAX_S, COUNTDOWN_MIN_S, NAME_MAX, DecisionKind, Status
 from app.engine import StepRecord
-from app.live.service import Snapshot
+from app.live.snapshot import Snapshot
 from app.store import SessionInfo
 from app.web.present import number
 

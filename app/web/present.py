@@ -17,8 +17,8 @@ from typing import Any
 
 from app.domain import ACTION_NAMES, STATE_NAMES, Action, CountdownPolicy, DecisionKind, Status
 from app.engine import StepRecord
-from app.live.service import Snapshot
 from app.live.session import PendingProposal
+from app.live.snapshot import Snapshot
 from app.store import SessionInfo
 from app.supervisor import paper_rule
 from app.web.coaching_views import coach_line
