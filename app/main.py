@@ -41,6 +41,9 @@ def create_app(settings: Settings | None = None, *, clock: Clock | None = None) 
         docs_url=None,
         redoc_url=None,
         lifespan=make_lifespan(settings, clock),
+        # FastAPI's native OpenTelemetry asks the global providers on every request whether they
+        # were configured (about 20-40 µs per request, docs/scaling.md); we configure none.
+        telemetry={"tracing": False, "metrics": False, "logs": False},
     )
     app.state.settings = settings
     templates = Jinja2Templates(directory=ROOT / "templates", context_processors=[_signed_in])  # autoescapes
