@@ -6,6 +6,12 @@ transaction: one commit, one fsync, for as many decisions as arrived together (a
 datasette's write thread does it). A future resolves only after the commit, so an acknowledged
 write is durable.
 
+**A write that finds the writer idle commits in its caller's thread** (:meth:`Writer.run`):
+nothing is queued or being committed, so there is no group to join, and the two thread hops
+(to the writer and back) would be all it gained. It takes the same lock the writer thread takes
+for each of its transactions, and the same connection: still one writer at a time, one
+connection, and never ahead of a write queued before it.
+
 No savepoint per job (they cost about a quarter of an append: ``docs/scaling.md``): when a job of
 a group fails, or the group's commit does, the whole transaction is rolled back and every job of
 the group is run again in a transaction of its own, in the same order. So one bad job fails alone
@@ -48,7 +54,8 @@ _STOP = object()
 
 
 class Writer:
-    """A thread that runs every write of one database, batch by batch, in arrival order."""
+    """The one writer of a database: a thread that commits queued writes in groups, or the caller
+    itself when it finds the writer idle; one transaction at a time, each thread's writes in order."""
 
     def __init__(
         self, engine: Engine, *, name: str = "sparc-writer", before_commit: Callable[[], None] | None = None
@@ -59,8 +66,13 @@ class Writer:
         self._queue: queue.SimpleQueue[Any] = queue.SimpleQueue()
         self._closed = False
         self._lock = threading.Lock()
+        self._queued = 0
+        """Jobs submitted to the thread and not yet settled (guarded by ``_lock``)."""
+        self._committing = threading.Lock()
+        """Held for each transaction, by the thread or by a caller committing its own write."""
         self._conn: Connection | None = None
-        """The thread's own connection, kept between transactions (a checkout and the pool's reset
+        self._pool: object = None
+        """The writer's own connection, kept between transactions (a checkout and the pool's reset
         rollback per transaction cost more than the transaction's statements); dropped on an error."""
         self.batches = 0
         """Transactions committed (for tests and benchmarks: how many writes shared a commit)."""
@@ -73,11 +85,27 @@ class Writer:
         with self._lock:
             if self._closed:
                 raise StoreError(f"{what}: the store is closed")
+            self._queued += 1
             self._queue.put(job)
         return job.future
 
     def run(self, run: Callable[[Connection], T], what: str) -> T:
-        """Queue ``run(connection)`` and wait until it is committed; its result or its error."""
+        """Commit ``run(connection)`` and wait until it is committed; its result or its error.
+
+        With nothing queued and no transaction under way it commits in this thread; else it
+        joins the queue (and the next group commit)."""
+        if self._committing.acquire(blocking=False):
+            try:
+                with self._lock:
+                    if self._closed:
+                        raise StoreError(f"{what}: the store is closed")
+                    idle = self._queued == 0
+                if idle:
+                    job = _Job(run, what)
+                    self._alone(job)
+                    return job.future.result()
+            finally:
+                self._committing.release()
         return self.submit(run, what).result()
 
     def close(self) -> None:
@@ -95,7 +123,8 @@ class Writer:
         try:
             self._drain()
         finally:
-            self._drop()
+            with self._committing:
+                self._drop()
 
     def _drain(self) -> None:
         while True:
@@ -112,7 +141,10 @@ class Writer:
                     stop = True
                     break
                 batch.append(job)
-            self._commit(batch)
+            with self._committing:
+                self._commit(batch)
+            with self._lock:
+                self._queued -= len(batch)
             if stop:
                 return
 
@@ -155,8 +187,11 @@ class Writer:
         _settle(job.future, result, None)
 
     def _connection(self) -> Connection:
+        if self._conn is not None and self._pool is not self._engine.pool:
+            self._drop()  # the engine was disposed (its pool replaced): use the new pool's connections
         if self._conn is None:
             self._conn = self._engine.connect()
+            self._pool = self._engine.pool
         return self._conn
 
     def _drop(self) -> None:
