@@ -3,10 +3,22 @@
 Callers hand a job (a function of a connection) to :meth:`Writer.submit` and wait on its future.
 The thread takes the first job, drains whatever else has queued meanwhile and runs them all in one
 transaction: one commit, one fsync, for as many decisions as arrived together (a group commit, as
-datasette's write thread does it). Each job of a batch of several runs in a savepoint, so one that
-fails is rolled back alone and raises in its caller; the others commit. A future resolves only
-after the commit, so an acknowledged write is durable; if the commit itself fails, every job of the
-batch gets the error and nothing of it was written.
+datasette's write thread does it). A future resolves only after the commit, so an acknowledged
+write is durable.
+
+**A write that finds the writer idle commits in its caller's thread** (:meth:`Writer.run`):
+nothing is queued or being committed, so there is no group to join, and the two thread hops
+(to the writer and back) would be all it gained. It takes the same lock the writer thread takes
+for each of its transactions, and the same connection: still one writer at a time, one
+connection, and never ahead of a write queued before it.
+
+No savepoint per job (they cost about a quarter of an append: ``docs/scaling.md``): when a job of
+a group fails, or the group's commit does, the whole transaction is rolled back and every job of
+the group is run again in a transaction of its own, in the same order. So one bad job fails alone
+and raises in its caller, and never takes another's decision with it; a commit that fails by
+itself (a lost disk) fails each job. A job may therefore run twice: it must only touch the
+connection it is given (every job of the store is a pure function of its arguments and the
+database).
 """
 
 from __future__ import annotations
@@ -42,7 +54,8 @@ _STOP = object()
 
 
 class Writer:
-    """A thread that runs every write of one database, batch by batch, in arrival order."""
+    """The one writer of a database: a thread that commits queued writes in groups, or the caller
+    itself when it finds the writer idle; one transaction at a time, each thread's writes in order."""
 
     def __init__(
         self, engine: Engine, *, name: str = "sparc-writer", before_commit: Callable[[], None] | None = None
@@ -53,6 +66,14 @@ class Writer:
         self._queue: queue.SimpleQueue[Any] = queue.SimpleQueue()
         self._closed = False
         self._lock = threading.Lock()
+        self._queued = 0
+        """Jobs submitted to the thread and not yet settled (guarded by ``_lock``)."""
+        self._committing = threading.Lock()
+        """Held for each transaction, by the thread or by a caller committing its own write."""
+        self._conn: Connection | None = None
+        self._pool: object = None
+        """The writer's own connection, kept between transactions (a checkout and the pool's reset
+        rollback per transaction cost more than the transaction's statements); dropped on an error."""
         self.batches = 0
         """Transactions committed (for tests and benchmarks: how many writes shared a commit)."""
         self._thread = threading.Thread(target=self._loop, name=name, daemon=True)
@@ -64,11 +85,27 @@ class Writer:
         with self._lock:
             if self._closed:
                 raise StoreError(f"{what}: the store is closed")
+            self._queued += 1
             self._queue.put(job)
         return job.future
 
     def run(self, run: Callable[[Connection], T], what: str) -> T:
-        """Queue ``run(connection)`` and wait until it is committed; its result or its error."""
+        """Commit ``run(connection)`` and wait until it is committed; its result or its error.
+
+        With nothing queued and no transaction under way it commits in this thread; else it
+        joins the queue (and the next group commit)."""
+        if self._committing.acquire(blocking=False):
+            try:
+                with self._lock:
+                    if self._closed:
+                        raise StoreError(f"{what}: the store is closed")
+                    idle = self._queued == 0
+                if idle:
+                    job = _Job(run, what)
+                    self._alone(job)
+                    return job.future.result()
+            finally:
+                self._committing.release()
         return self.submit(run, what).result()
 
     def close(self) -> None:
@@ -83,6 +120,13 @@ class Writer:
     # -- the thread ----------------------------------------------------------------------------
 
     def _loop(self) -> None:
+        try:
+            self._drain()
+        finally:
+            with self._committing:
+                self._drop()
+
+    def _drain(self) -> None:
         while True:
             first = self._queue.get()
             if first is _STOP:
@@ -97,40 +141,67 @@ class Writer:
                     stop = True
                     break
                 batch.append(job)
-            self._commit(batch)
+            with self._committing:
+                self._commit(batch)
+            with self._lock:
+                self._queued -= len(batch)
             if stop:
                 return
 
     def _commit(self, batch: list[_Job]) -> None:
-        results: list[tuple[_Job, Any, BaseException | None]] = []
-        try:
-            with translate_errors(batch[0].what), self._engine.connect() as conn, conn.begin():
-                if len(batch) == 1:  # alone in its transaction: its failure rolls back only itself
-                    results.append((batch[0], batch[0].run(conn), None))
-                else:
-                    for job in batch:
-                        results.append(self._in_savepoint(conn, job))
-                if self._before_commit is not None:
-                    self._before_commit()
-            self.batches += 1
-        except BaseException as exc:  # the commit (or a lone job) failed: nothing was written
-            for job in batch:
-                _settle(job.future, None, exc)
+        if len(batch) == 1:
+            self._alone(batch[0])
             return
-        for job, result, error in results:
-            _settle(job.future, result, error)
+        try:
+            with translate_errors(batch[0].what):
+                conn = self._connection()
+                with conn.begin():
+                    results = [job.run(conn) for job in batch]
+                    if self._before_commit is not None:
+                        self._before_commit()
+        except BaseException as exc:
+            # Rolled back whole: each job again on its own, so a bad one fails alone.
+            self._drop()
+            log.debug("a group of %d writes failed (%s): each again alone", len(batch), exc)
+            for job in batch:
+                self._alone(job)
+            return
+        self.batches += 1
+        for job, result in zip(batch, results, strict=True):
+            _settle(job.future, result, None)
 
-    @staticmethod
-    def _in_savepoint(conn: Connection, job: _Job) -> tuple[_Job, Any, BaseException | None]:
-        savepoint = conn.begin_nested()
+    def _alone(self, job: _Job) -> None:
+        """One job in its own transaction; its future gets the result once committed, or the error."""
         try:
             with translate_errors(job.what):
-                result = job.run(conn)
-        except Exception as exc:
-            savepoint.rollback()
-            return job, None, exc
-        savepoint.commit()
-        return job, result, None
+                conn = self._connection()
+                with conn.begin():
+                    result = job.run(conn)
+                    if self._before_commit is not None:
+                        self._before_commit()
+        except BaseException as exc:  # the job or its commit failed: nothing of it was written
+            self._drop()
+            _settle(job.future, None, exc)
+            return
+        self.batches += 1
+        _settle(job.future, result, None)
+
+    def _connection(self) -> Connection:
+        if self._conn is not None and self._pool is not self._engine.pool:
+            self._drop()  # the engine was disposed (its pool replaced): use the new pool's connections
+        if self._conn is None:
+            self._conn = self._engine.connect()
+            self._pool = self._engine.pool
+        return self._conn
+
+    def _drop(self) -> None:
+        """Close the connection (after an error it may be broken; the next transaction opens one)."""
+        conn, self._conn = self._conn, None
+        if conn is not None:
+            try:
+                conn.close()
+            except Exception:  # a broken connection may fail to close: it is gone either way
+                log.debug("closing the writer's connection failed", exc_info=True)
 
 
 def _settle(future: Future[Any], result: Any, error: BaseException | None) -> None:
