@@ -315,7 +315,7 @@ class LiveService:
             record = replace(record, decided_by=decided_by)
         try:
             # The step and the proposal that follows it (id and deadline) are one transaction.
-            info = self.store.append_step(live.id, record, next_pending=next_proposal)
+            info = self.store.append_step(live.id, record, next_pending=next_proposal, known=live.info)
         except Exception:
             # The interaction has moved on without the commit: rebuild it from the log next time.
             self.registry.evict(live)

@@ -23,7 +23,6 @@ import numpy as np
 
 from app.domain import N_ACTIONS, DecisionKind, ProposalWarning, WarningReason
 from app.engine import State, StepRecord
-from app.learner.base import Standardises
 
 #: Distance (in standard deviations of the inputs) within which an earlier state counts as similar.
 RADIUS = 0.25
@@ -107,6 +106,9 @@ class WarningIndex:
 
 
 def _standardised(states: np.ndarray, learner: Any) -> np.ndarray:
-    if isinstance(learner, Standardises):
-        return np.asarray(learner.standardise(states), dtype=np.float64)
+    # What ``isinstance(learner, Standardises)`` checks, without the runtime Protocol check's
+    # 17-61 us per call on Python 3.11 (this runs for every proposal).
+    standardise = getattr(learner, "standardise", None)
+    if callable(standardise):
+        return np.asarray(standardise(states), dtype=np.float64)
     return states / UNIFORM_SD

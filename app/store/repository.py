@@ -29,6 +29,7 @@ from app.store.queries import LogQueries
 from app.store.records import Pending, PendingLike, SessionInfo
 from app.store.rows import (
     ADVANCE,
+    ADVANCE_FROM,
     CHECKPOINTS,
     GET_SESSION,
     INSERT_STEP,
@@ -176,12 +177,19 @@ class Store(LogQueries, CheckpointStore):
         return self._writer.run(write, "creating a session")
 
     def append_step(
-        self, session_id: str, record: StepRecord, *, next_pending: PendingLike | None = None
+        self,
+        session_id: str,
+        record: StepRecord,
+        *,
+        next_pending: PendingLike | None = None,
+        known: SessionInfo | None = None,
     ) -> SessionInfo:
         """Durably store one executed step, update the counters, set the next pending proposal.
 
         One transaction: the step row, ``step_count`` and ``interventions``, and the pending
         proposal (``next_pending``, which must be for the following step; ``None`` clears it).
+        ``known``: the session as the caller last had it from the store (the live layer's copy);
+        it is not read again, and the counters move only if the row is still at that step.
         """
         values = step_values(session_id, record)
         if next_pending is not None and next_pending.step != record.step + 1:
@@ -195,10 +203,8 @@ class Store(LogQueries, CheckpointStore):
         stored = None if next_pending is None else Pending.of(next_pending)
 
         def write(conn: Connection) -> SessionInfo:
-            info = _get(conn, session_id)
-            _check_next(info, record.step)
+            info = _advance(conn, known, record.step, params)
             conn.execute(INSERT_STEP, {**values, "expert_action": expert_of(info.spec, record.state)})
-            conn.execute(ADVANCE, params)
             # What the row now holds, without reading it back (every write goes through here).
             return replace(
                 info,
@@ -330,6 +336,25 @@ class Store(LogQueries, CheckpointStore):
 
 
 # -- helpers ------------------------------------------------------------------------------------
+
+
+def _advance(conn: Connection, known: SessionInfo | None, step: int, params: dict[str, Any]) -> SessionInfo:
+    """Move the session's counters on from ``step``; the session as it was before.
+
+    With ``known`` (the caller's copy) one conditional ``UPDATE``; if the row is not where the copy
+    says, the session is read and the precise error raised (the transaction then rolls back).
+    """
+    if (
+        known is not None
+        and known.id == params["sid"]
+        and known.step_count == step
+        and conn.execute(ADVANCE_FROM, {**params, "at": step}).rowcount == 1
+    ):
+        return known
+    info = _get(conn, params["sid"])
+    _check_next(info, step)
+    conn.execute(ADVANCE, params)
+    return info
 
 
 def _get(conn: Connection, session_id: str) -> SessionInfo:

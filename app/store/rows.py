@@ -44,6 +44,11 @@ ADVANCE = (
         pending_deadline=bindparam("p_deadline", type_=SESSIONS.c.pending_deadline.type),
     )
 )
+# The same, only from the step the writer knows the session is at, and not on an ended session:
+# the decision path's append needs no read of the session first (0 rows: it was not there).
+ADVANCE_FROM = ADVANCE.where(SESSIONS.c.step_count == bindparam("at")).where(
+    SESSIONS.c.status != Status.ENDED.value
+)
 
 
 def tallied_steps(session_id: str) -> Any:

@@ -338,3 +338,44 @@ def test_a_refused_step_in_a_group_fails_alone_and_the_others_commit(store: Stor
     # Whichever ran first: the good one committed, the refused one changed nothing.
     assert store.steps(b.id) == log[:1] and store.get_session(b.id).step_count == 1
     assert store.steps(a.id) == log[:1]
+
+
+def test_a_known_session_is_appended_to_without_reading_it_first(store: Store) -> None:
+    from sqlalchemy import event
+
+    info = store.create_session(SessionSpec(name="k", learner="random"))
+    now = datetime.now(UTC)
+    steps = records(3)
+    statements: list[str] = []
+
+    def seen(_conn: object, _cursor: object, statement: str, *_args: object) -> None:
+        statements.append(statement.lstrip().split()[0].upper())
+
+    known = info
+    event.listen(store.db.engine, "before_cursor_execute", seen)
+    try:
+        for n, record in enumerate(steps):
+            nxt = Pending(proposal_id=f"k:{n + 1}", step=n + 1, proposed_at=now, deadline=None)
+            known = store.append_step(info.id, record, next_pending=nxt, known=known)
+    finally:
+        event.remove(store.db.engine, "before_cursor_execute", seen)
+    assert "SELECT" not in statements, statements
+    # What it hands back is what the row now holds, counters and pending proposal alike.
+    assert known == store.get_session(info.id)
+    assert known.step_count == 3 and known.interventions == sum(r.intervened for r in steps)
+    assert store.steps(info.id) == steps
+
+
+def test_a_stale_known_session_is_refused_and_changes_nothing(store: Store) -> None:
+    info = store.create_session(SessionSpec(name="s", learner="random"))
+    steps = records(2)
+    stale = info  # at step 0, while the row moves on (another writer, or a takeover)
+    store.append_step(info.id, steps[0])
+    with pytest.raises(StoreError, match="has 1 steps; the next one is step 1, not step 0"):
+        store.append_step(info.id, steps[0], known=stale)
+    ended = store.set_status(info.id, "ended")
+    with pytest.raises(StoreError, match="has ended"):
+        store.append_step(info.id, steps[1], known=replace(ended, status=info.status))
+    after = store.get_session(info.id)
+    assert (after.step_count, after.status) == (1, ended.status)
+    assert store.steps(info.id) == steps[:1]
