@@ -204,7 +204,7 @@ def spy_summary(path: Path, *, top: int = 22) -> str:
     inclusive: collections.Counter[str] = collections.Counter()
     own: collections.Counter[str] = collections.Counter()
     total = 0
-    for line in path.read_text().splitlines():
+    for line in path.read_text(errors="replace").splitlines():
         if not line.strip():
             continue
         stack, n_text = line.rsplit(" ", 1)

@@ -158,7 +158,7 @@ def split_of(path: Path) -> dict[str, float]:
     """Shares per part of a py-spy raw record's samples of the threads other than the event loop's,
     leaving out samples of a thread that waits."""
     counts: Counter[str] = Counter()
-    for line in path.read_text().splitlines():
+    for line in path.read_text(errors="replace").splitlines():
         if not line.strip():
             continue
         stack_text, n = line.rsplit(" ", 1)
@@ -174,7 +174,7 @@ def split_gil_of(path: Path) -> dict[str, float]:
     """Shares per part of a ``py-spy record --gil`` (only the thread holding the GIL is sampled):
     every thread's samples, the event loop's C code (a bare ``Runner.run``) being the HTTP stack."""
     counts: Counter[str] = Counter()
-    for line in path.read_text().splitlines():
+    for line in path.read_text(errors="replace").splitlines():
         if line.strip():
             stack_text, n = line.rsplit(" ", 1)
             stack = stack_text.split(";")
