@@ -196,7 +196,7 @@ def test_through_the_engine_it_needs_few_corrections_on_a_child_it_was_not_tuned
 # AVX2 and AVX-512 (Intel) and AMD differ by about 2e-11 here and give 33 interventions; torch's
 # scalar kernels (ATEN_CPU_CAPABILITY=default) differ by 2.6e-3 and give 35 (docs/learners.md,
 # "Floats and CPUs"). A change to the algorithm moves them by more.
-FROM_SCRATCH_SCORES_AT_400 = (-0.9999802152815391, 0.9695604324340821, -0.9695801347494125)
+FROM_SCRATCH_SCORES_AT_400 = (-0.99998, 0.96956, -0.96958)  # to 5 places: compared within 1e-2
 FROM_SCRATCH_ENGINE_INTERVENTIONS = range(29, 38)
 
 
