@@ -22,6 +22,7 @@ from typing import Any
 import numpy as np
 
 from app.domain import N_ACTIONS
+from app.learner.tree import tree_proposal, young_tree
 
 N_FEATURES = 4  # three inputs and a constant
 _DIAGONAL = np.arange(N_ACTIONS)
@@ -74,7 +75,11 @@ class LinearPath:
 def propose(
     learner: Any, x: Any, net: list[float], action: int, confidence: float
 ) -> tuple[list[float], int, float]:
-    """The learner's proposal with the linear path's, while it is new to the child."""
+    """The learner's proposal while it is new to the child: the tree's (``tree.py``) for its
+    first ``tree_decisions`` decisions, then the linear path's beside the networks'."""
+    tree = young_tree(learner)
+    if tree is not None:
+        return tree_proposal(tree, x.numpy())
     first, path = learner._prior, learner._linear
     if learner.decisions - first >= learner.config.linear_decisions or path.start != first:
         return net, action, confidence  # too late, or not yet fitted on this child
@@ -84,8 +89,8 @@ def propose(
 def follow(learner: Any) -> None:
     """Refit the linear path on the child's decisions after a new one, while it proposes."""
     n, first, path = learner.decisions, learner._prior, learner._linear
-    if not 0 < n - first < learner.config.linear_decisions:
-        return
+    if not learner.config.tree_decisions <= n - first < learner.config.linear_decisions or n == first:
+        return  # the tree proposes (it is not fitted for nothing), or too late
     rows = learner._replay_np[first:n]
     newest = rows[-1]
     right = int(path.probabilities(newest[:3]).argmax()) == int(newest[3:].argmax())

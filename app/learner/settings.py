@@ -110,6 +110,10 @@ class SparcConfig:
     of the two wins where they disagree (``app/learner/linear.py``; 0: never)."""
     linear_ridge: float = 1e-4
     """The ridge penalty of that logistic model (on every weight, the inputs scaled to ±5)."""
+    tree_decisions: int = 300
+    """For this many of a child's first decisions (counted as ``linear_decisions``) a
+    classification tree grown on them proposes, ahead of the linear path and the networks
+    (``app/learner/tree.py``; 0: never)."""
     beta1: float = 0.9
     """Adam's first-moment decay."""
     beta2: float = 0.999
@@ -128,6 +132,7 @@ class SparcConfig:
             "change_boost_surprises",
             "change_confident_surprises",
             "linear_decisions",
+            "tree_decisions",
         ):
             _check(name, getattr(self, name), int, lambda v: v >= 0, "a non-negative integer")
         _check("change_window", self.change_window, int, lambda v: v > 0, "a positive integer")

@@ -16,7 +16,8 @@ winner-takes-all. What it adds, each to cut interventions (``docs/learners.md`` 
 5. **An ensemble** of ``members`` networks batched with ``torch.baddbmm``, each drawing its own
    minibatches: the proposal is the winner of their mean probabilities, the confidence the
    margin between the two best (low when the members disagree and when each is unsure).
-6. **A linear path while new to a child** (``linear.py``): a logistic model proposes beside them.
+6. **A strong start while new to a child**: a classification tree proposes (``tree.py``), then a
+   logistic model beside the networks (``linear.py``).
 
 A learner trained on earlier children starts a new one with :meth:`SparcLearner.as_prior`
 (``sparc retrain`` saves its models so marked): the decisions so far become *prior* ones, whose
@@ -122,6 +123,7 @@ class SparcLearner:
         self._prior_strength = 0.0
         self._only_new = False
         self._linear = LinearPath(c.linear_ridge)
+        self._tree_cache: Any = None  # (key, tree) of the young tree (tree.py)
 
     # -- propose ----------------------------------------------------------------------------
 

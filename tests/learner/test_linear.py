@@ -10,6 +10,8 @@ from app.learner import make_learner
 from app.learner.linear import LinearPath, _features, combine
 from tests.learner.conftest import proposals, round_trip, stream, train
 
+NO_TREE = {"tree_decisions": 0}  # the linear path proposes from the first decision (test_tree.py: the tree)
+
 
 def test_the_fit_converges_to_the_penalised_optimum(labelled_set) -> None:
     states, labels = labelled_set
@@ -48,8 +50,8 @@ def test_where_they_disagree_the_more_confident_proposes() -> None:
 
 def test_the_networks_learn_exactly_as_without_it() -> None:
     pairs = stream(400, seed=3)
-    with_path = make_learner("sparc", seed=4)
-    without = make_learner("sparc", seed=4, linear_decisions=0)
+    with_path = make_learner("sparc", seed=4, **NO_TREE)
+    without = make_learner("sparc", seed=4, linear_decisions=0, **NO_TREE)
     made_with, made_without = proposals(with_path, pairs), proposals(without, pairs)
     assert torch.equal(with_path.state_dict()["params"], without.state_dict()["params"])
     assert made_with[300:] == made_without[300:]  # after linear_decisions: the networks alone
@@ -66,7 +68,7 @@ def test_it_cuts_the_interventions_of_the_first_steps_through_the_engine() -> No
         total = 0
         for seed in range(3):
             env = ChildEnv("low")
-            learner = make_learner("sparc", seed=seed, linear_decisions=k)
+            learner = make_learner("sparc", seed=seed, linear_decisions=k, **NO_TREE)
             total += sum(r.intervened for r in run(env, learner, FollowingSupervisor(env), 100, seed))
         counts[k] = total
     assert counts[300] < counts[0]
@@ -75,7 +77,7 @@ def test_it_cuts_the_interventions_of_the_first_steps_through_the_engine() -> No
 @pytest.mark.parametrize("cut", [1, 25, 150])
 def test_a_round_trip_while_it_proposes_continues_bit_for_bit(cut: int) -> None:
     pairs = stream(260, seed=6)
-    original = make_learner("sparc", seed=2, batch_size=32, linear_decisions=200)
+    original = make_learner("sparc", seed=2, batch_size=32, linear_decisions=200, **NO_TREE)
     proposals(original, pairs[:cut])
     restored = make_learner("sparc", seed=0)
     restored.load_state_dict(round_trip(original))
@@ -84,7 +86,7 @@ def test_a_round_trip_while_it_proposes_continues_bit_for_bit(cut: int) -> None:
 
 
 def test_after_as_prior_it_starts_again_on_the_new_child(labelled_set) -> None:
-    learners = [make_learner("sparc", seed=1, linear_decisions=k) for k in (300, 0)]
+    learners = [make_learner("sparc", seed=1, linear_decisions=k, **NO_TREE) for k in (300, 0)]
     for learner in learners:
         train(learner, *labelled_set, passes=1)  # 128 decisions: the linear path was fitted
         learner.as_prior()

@@ -209,8 +209,9 @@ def test_a_from_scratch_learner_is_unchanged_by_as_prior_existing() -> None:
     assert made[-1].scores == pytest.approx(FROM_SCRATCH_SCORES_AT_400, abs=1e-2)
     p = get_profile("low")
     sup = ScriptedSupervisor(p.motivation_threshold, p.engagement_threshold)
-    # The networks alone (the linear path proposes over the first 300: tests/learner/test_linear.py).
-    records = run(ChildEnv(p), make_learner("sparc", seed=3, linear_decisions=0), sup, 300, 3)
+    # The networks alone (the tree and the linear path propose over the first 300: test_tree.py).
+    networks = make_learner("sparc", seed=3, linear_decisions=0, tree_decisions=0)
+    records = run(ChildEnv(p), networks, sup, 300, 3)
     assert sum(r.intervened for r in records) in FROM_SCRATCH_ENGINE_INTERVENTIONS
 
 

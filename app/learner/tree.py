@@ -1,0 +1,156 @@
+"""A decision-tree path beside the sparc learner's networks, while it is new to a child.
+
+A supervisor's rule of thresholds splits the inputs along their axes; a classification tree grown
+on a child's first decisions draws such regions from a few dozen of them, corners included, where
+the networks are still far from them and a linear model cuts the corners diagonally. So for the
+first ``SparcConfig.tree_decisions`` decisions of a child (from the start,
+:meth:`~app.learner.sparc.SparcLearner.as_prior` or a detected change) the tree proposes.
+
+The tree: CART with the Gini impurity, grown until every leaf holds one action (or its decisions
+cannot be split: identical states, then the most frequent action, the lowest on a tie), each split
+at the midpoint between the two neighbouring values it separates. Ties between splits go to the
+lowest input, then the lowest threshold. numpy, float64, no randomness, regrown from the
+decisions after each one: it is a function of the child's decisions only, so it is not part of
+the learner's state, and a restored learner proposes the same.
+
+Its confidence says where the decisions leave the boundary open: between the two neighbouring
+values of a split (its *gap*) any threshold fits them equally, so at a distance ``d`` from the
+midpoint of a gap of width ``w`` the confidence is ``2 d / w``, 1 outside every gap on the path.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from app.domain import N_ACTIONS
+
+MAX_DEPTH = 12
+"""Deeper nodes become leaves (the most frequent action): a bound on the cost per decision."""
+
+
+class Tree:
+    """A grown tree: parallel lists per node (a leaf has ``feature == -1``)."""
+
+    __slots__ = ("counts", "feature", "high", "left", "low", "right", "threshold")
+
+    def __init__(self) -> None:
+        self.feature: list[int] = []
+        self.threshold: list[float] = []
+        self.low: list[float] = []
+        self.high: list[float] = []
+        self.left: list[int] = []
+        self.right: list[int] = []
+        self.counts: list[np.ndarray] = []
+
+    def _node(self, counts: np.ndarray) -> int:
+        """A new leaf of these action counts (``_grow`` makes it a split); its index."""
+        self.feature.append(-1)
+        self.left.append(-1)
+        self.right.append(-1)
+        for values in (self.threshold, self.low, self.high):
+            values.append(0.0)
+        self.counts.append(counts)
+        return len(self.feature) - 1
+
+    def leaf(self, node: int, x: np.ndarray) -> tuple[int, float, int]:
+        """The leaf of ``x``, its confidence, and the leaf across the least sure split."""
+        confidence, other = 1.0, -1
+        while self.feature[node] >= 0:
+            f, t = self.feature[node], self.threshold[node]
+            near, far = self.left[node], self.right[node]
+            if x[f] > t:
+                near, far = far, near
+            width = self.high[node] - self.low[node]
+            sure = min(1.0, 2.0 * abs(float(x[f]) - t) / width) if width > 0 else 1.0
+            if sure < confidence:
+                confidence, other = sure, far
+            node = near
+        return node, confidence, other
+
+
+def grow(states: np.ndarray, actions: np.ndarray) -> Tree:
+    """The CART tree of ``states`` ``(n, 3)`` labelled ``actions`` ``(n,)``, ``n >= 1``."""
+    x = np.asarray(states, dtype=np.float64).reshape(-1, 3)
+    y = np.eye(N_ACTIONS)[np.asarray(actions, dtype=np.int64)]
+    if len(x) == 0:
+        raise ValueError("a tree needs at least one decision")
+    tree = Tree()
+    _grow(tree, x, y, 0)
+    return tree
+
+
+def _grow(tree: Tree, x: np.ndarray, y: np.ndarray, depth: int) -> int:
+    counts = y.sum(axis=0)
+    node = tree._node(counts)
+    if (counts > 0).sum() < 2 or depth >= MAX_DEPTH:
+        return node
+    split = _best_split(x, y)
+    if split is None:
+        return node  # identical states, different actions: a leaf of the most frequent
+    f, low, high = split
+    t = 0.5 * (low + high)
+    mask = x[:, f] <= t
+    tree.feature[node], tree.threshold[node], tree.low[node], tree.high[node] = f, t, low, high
+    tree.left[node] = _grow(tree, x[mask], y[mask], depth + 1)
+    tree.right[node] = _grow(tree, x[~mask], y[~mask], depth + 1)
+    return node
+
+
+def _best_split(x: np.ndarray, y: np.ndarray) -> tuple[int, float, float] | None:
+    """The split of least Gini impurity: (input, value below, value above), or None."""
+    best: tuple[float, int, float, float] | None = None
+    total = y.sum(axis=0)
+    n = len(x)
+    for f in range(x.shape[1]):
+        order = np.argsort(x[:, f], kind="stable")
+        values = x[order, f]
+        below = np.cumsum(y[order], axis=0)[:-1]  # counts left of a split after row i
+        valid = values[1:] > values[:-1]
+        if not valid.any():
+            continue
+        n_left = np.arange(1, n, dtype=np.float64)
+        above = total - below
+        # n * Gini summed over the two sides, less a constant: minimise -(Σ l²/nl + Σ r²/nr).
+        score = -((below * below).sum(axis=1) / n_left + (above * above).sum(axis=1) / (n - n_left))
+        score[~valid] = np.inf
+        i = int(np.argmin(score))
+        if best is None or score[i] < best[0] - 1e-12:
+            best = (float(score[i]), f, float(values[i]), float(values[i + 1]))
+    return None if best is None else best[1:]
+
+
+def tree_proposal(tree: Tree, x: np.ndarray) -> tuple[list[float], int, float]:
+    """Probabilities, action and confidence at ``x``: the leaf's action; in a gap, the margin
+    ``confidence`` over the action across the least sure split."""
+    node, confidence, other = tree.leaf(0, np.asarray(x, dtype=np.float64).reshape(-1))
+    action = _majority(tree.counts[node])
+    probs = [0.0] * N_ACTIONS
+    if other < 0:
+        probs[action] = 1.0
+        return probs, action, 1.0
+    rival = _majority(tree.counts[tree.leaf(other, np.asarray(x, dtype=np.float64))[0]])
+    probs[action] = 0.5 * (1.0 + confidence)
+    probs[rival] += 0.5 * (1.0 - confidence)
+    return probs, action, confidence
+
+
+def _majority(counts: np.ndarray) -> int:
+    return int(np.argmax(counts))  # the lowest action on a tie
+
+
+def young_tree(learner: Any) -> Tree | None:
+    """The tree of the child's decisions while the learner is new to it (else None), regrown
+    when the decisions changed since the last one (cached on the learner)."""
+    n, first = learner.decisions, learner._prior
+    if not 0 < n - first < learner.config.tree_decisions:
+        return None
+    key = (first, n, learner.clock)
+    cached = getattr(learner, "_tree_cache", None)
+    if cached is not None and cached[0] == key:
+        return cached[1]
+    rows = learner._replay_np[first:n]
+    tree = grow(rows[:, :3], rows[:, 3:].argmax(axis=1))
+    learner._tree_cache = (key, tree)
+    return tree
