@@ -1,10 +1,11 @@
-"""What a young ``sparc`` learner costs per decision, with and without its linear path.
+"""What a young ``sparc`` learner costs per decision, with and without its tree and linear path.
 
     .venv/bin/python -m bench.young [--steps 75] [--seeds 6]
 
 The live load's sessions are young (60-75 decisions each): one headless session per seed through
 ``Interaction.step`` on the ``high`` child with the scripted supervisor, ``process_time`` per
-decision over its first ``--steps`` decisions, the default learner against ``linear_decisions=0``.
+decision over its first ``--steps`` decisions: the default learner (its tree proposes), the linear
+path instead (``tree_decisions=0``), and the networks alone.
 """
 
 from __future__ import annotations
@@ -42,8 +43,9 @@ def main(argv: Sequence[str] | None = None) -> None:
     if args.steps <= 0 or args.seeds <= 0:
         parser.error("--steps and --seeds must be positive")
     variants: list[tuple[str, dict[str, Any]]] = [
-        ("with the linear path", {}),
-        ("without (linear_decisions=0)", {"linear_decisions": 0}),
+        ("the default (the tree proposes)", {}),
+        ("the linear path instead (tree_decisions=0)", {"tree_decisions": 0}),
+        ("the networks alone (no tree, linear_decisions=0)", {"linear_decisions": 0, "tree_decisions": 0}),
     ]
     for label, config in variants:
         print(f"{label}: {cost(config, args.steps, args.seeds):.2f} ms per decision")
