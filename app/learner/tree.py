@@ -99,26 +99,27 @@ def _grow(tree: Tree, x: np.ndarray, y: np.ndarray, depth: int) -> int:
 
 
 def _best_split(x: np.ndarray, y: np.ndarray) -> tuple[int, float, float] | None:
-    """The split of least Gini impurity: (input, value below, value above), or None."""
-    best: tuple[float, int, float, float] | None = None
-    total = y.sum(axis=0)
+    """The split of least Gini impurity: (input, value below, value above), or None.
+
+    Every input at once: ``order`` sorts each column, ``below[f, i]`` counts the actions of the
+    rows left of a split after row ``i`` of column ``f``'s order."""
     n = len(x)
-    for f in range(x.shape[1]):
-        order = np.argsort(x[:, f], kind="stable")
-        values = x[order, f]
-        below = np.cumsum(y[order], axis=0)[:-1]  # counts left of a split after row i
-        valid = values[1:] > values[:-1]
-        if not valid.any():
-            continue
-        n_left = np.arange(1, n, dtype=np.float64)
-        above = total - below
-        # n * Gini summed over the two sides, less a constant: minimise -(Σ l²/nl + Σ r²/nr).
-        score = -((below * below).sum(axis=1) / n_left + (above * above).sum(axis=1) / (n - n_left))
-        score[~valid] = np.inf
-        i = int(np.argmin(score))
-        if best is None or score[i] < best[0] - 1e-12:
-            best = (float(score[i]), f, float(values[i]), float(values[i + 1]))
-    return None if best is None else best[1:]
+    order = np.argsort(x, axis=0, kind="stable")  # (n, inputs)
+    values = np.take_along_axis(x, order, axis=0).T  # (inputs, n)
+    below = np.cumsum(y[order.T], axis=1)[:, :-1]  # (inputs, n - 1, actions)
+    above = y.sum(axis=0) - below
+    n_left = np.arange(1, n, dtype=np.float64)
+    # n * Gini summed over the two sides, less a constant: minimise -(Σ l²/nl + Σ r²/nr).
+    score = -((below * below).sum(axis=2) / n_left + (above * above).sum(axis=2) / (n - n_left))
+    score[values[:, 1:] <= values[:, :-1]] = np.inf  # no split between equal values
+    best: tuple[float, int, int] | None = None
+    for f, i in enumerate(np.argmin(score, axis=1).tolist()):
+        if np.isfinite(score[f, i]) and (best is None or score[f, i] < best[0] - 1e-12):
+            best = (float(score[f, i]), f, i)
+    if best is None:
+        return None
+    _, f, i = best
+    return f, float(values[f, i]), float(values[f, i + 1])
 
 
 def tree_proposal(tree: Tree, x: np.ndarray) -> tuple[list[float], int, float]:
