@@ -54,6 +54,7 @@ from app.learner.base import as_input, seeded_generator
 from app.learner.ensemble import N_INPUTS, Ensemble
 from app.learner.linear import LinearPath, follow, propose
 from app.learner.settings import PriorSettings, SparcConfig
+from app.learner.tree import load_tree_state, tree_state
 
 #: Adam updates right after a decision is forgotten (``SparcLearner.forget``): the best of 0, 8,
 #: 32 and 64 in ``bench/assist.py`` (``docs/supervision.md``).
@@ -123,7 +124,7 @@ class SparcLearner:
         self._prior_strength = 0.0
         self._only_new = False
         self._linear = LinearPath(c.linear_ridge)
-        self._tree_cache: Any = None  # (key, tree) of the young tree (tree.py)
+        self._tree_cache: Any = None  # the young tree and when it was grown (tree.py)
 
     # -- propose ----------------------------------------------------------------------------
 
@@ -360,6 +361,7 @@ class SparcLearner:
             "generator": self._generator.get_state(),
             "prior": {"decisions": self._prior, "strength": self._prior_strength},
             "linear": self._linear.state_dict(),
+            "tree": tree_state(self),
         }
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
@@ -392,6 +394,7 @@ class SparcLearner:
         self._prior = min(n, int(prior.get("decisions", 0)))
         self._prior_strength = float(prior.get("strength", 0.0))
         self._linear.load_state_dict(state.get("linear"))
+        load_tree_state(self, state.get("tree"))  # absent: saved before the tree, regrown when due
 
     # -- deferred regular rounds (issue 15, docs/scaling.md) ----------------------------------
 

@@ -9,9 +9,10 @@ first ``SparcConfig.tree_decisions`` decisions of a child (from the start,
 The tree: CART with the Gini impurity, grown until every leaf holds one action (or its decisions
 cannot be split: identical states, then the most frequent action, the lowest on a tie), each split
 at the midpoint between the two neighbouring values it separates. Ties between splits go to the
-lowest input, then the lowest threshold. numpy, float64, no randomness, regrown from the
-decisions after each one: it is a function of the child's decisions only, so it is not part of
-the learner's state, and a restored learner proposes the same.
+lowest input, then the lowest threshold. numpy, float64, no randomness. It is regrown on the
+child's decisions after one it got wrong or left open, and every ``REGROW_EVERY`` decisions;
+which decisions it was grown on is part of the learner's state, so a restored learner proposes
+the same.
 
 Its confidence says where the decisions leave the boundary open: between the two neighbouring
 values of a split (its *gap*) any threshold fits them equally, so at a distance ``d`` from the
@@ -28,6 +29,8 @@ from app.domain import N_ACTIONS
 
 MAX_DEPTH = 12
 """Deeper nodes become leaves (the most frequent action): a bound on the cost per decision."""
+REGROW_EVERY = 10
+"""A decision the tree got right, outside every gap, regrows it only every this many decisions."""
 
 
 class Tree:
@@ -142,16 +145,44 @@ def _majority(counts: np.ndarray) -> int:
 
 
 def young_tree(learner: Any) -> Tree | None:
-    """The tree of the child's decisions while the learner is new to it (else None), regrown
-    when the decisions changed since the last one (cached on the learner)."""
-    n, first = learner.decisions, learner._prior
+    """The tree of the child's decisions while the learner is new to it (else None).
+
+    Regrown only when the newest decision is one the tree got wrong or left open (in a gap),
+    and every ``REGROW_EVERY`` decisions: otherwise the tree would be much the same, and growing
+    it is most of its cost. Which decisions it was grown on is part of the learner's state
+    (:func:`tree_state`), so a restored learner has the same tree."""
+    n, first, clock = learner.decisions, learner._prior, learner.clock
     if not 0 < n - first < learner.config.tree_decisions:
         return None
-    key = (first, n, learner.clock)
-    cached = getattr(learner, "_tree_cache", None)
-    if cached is not None and cached[0] == key:
-        return cached[1]
+    cached = learner._tree_cache  # (first, decisions, clock, grown on, tree) or None
+    if cached is not None and cached[:3] == (first, n, clock):
+        return cached[4]
     rows = learner._replay_np[first:n]
+    if cached is not None and cached[:3] == (first, n - 1, clock - 1) and (n - first) % REGROW_EVERY:
+        _, action, confidence = tree_proposal(cached[4], rows[-1, :3])
+        if action == int(rows[-1, 3:].argmax()) and confidence >= 1.0:
+            learner._tree_cache = (first, n, clock, cached[3], cached[4])
+            return cached[4]
     tree = grow(rows[:, :3], rows[:, 3:].argmax(axis=1))
-    learner._tree_cache = (key, tree)
+    learner._tree_cache = (first, n, clock, n, tree)
     return tree
+
+
+def tree_state(learner: Any) -> dict[str, int] | None:
+    """What :func:`young_tree` last used: at which (first, decisions, clock), grown on how many."""
+    cached = learner._tree_cache
+    if cached is None:
+        return None
+    first, n, clock, grown, _ = cached
+    return {"first": first, "decisions": n, "clock": clock, "grown": grown}
+
+
+def load_tree_state(learner: Any, state: dict[str, int] | None) -> None:
+    """Regrow the tree :func:`tree_state` describes from the restored replay (None: no tree)."""
+    learner._tree_cache = None
+    s = state or {"first": 0, "decisions": 0, "clock": 0, "grown": 0}
+    first, grown = int(s["first"]), int(s["grown"])
+    if first < grown <= learner.decisions:  # else stale (a decision forgotten since): regrown when due
+        rows = learner._replay_np[first:grown]
+        tree = grow(rows[:, :3], rows[:, 3:].argmax(axis=1))
+        learner._tree_cache = (first, int(s["decisions"]), int(s["clock"]), grown, tree)

@@ -73,7 +73,25 @@ def test_a_round_trip_while_it_proposes_continues_bit_for_bit(cut: int) -> None:
     proposals(restored, [(s, 1) for s, _ in stream(cut, seed=99)])  # as many others, their tree grown:
     restored.propose(pairs[cut][0])  # load_state_dict drops it
     restored.load_state_dict(round_trip(original))
+    assert restored.state_dict()["tree"] == original.state_dict()["tree"]
     assert proposals(restored, pairs[cut:]) == proposals(original, pairs[cut:])
+
+
+def test_it_is_regrown_after_a_decision_it_got_wrong_or_left_open_and_every_tenth() -> None:
+    learner = make_learner("sparc", seed=2)
+    grown = []
+    for obs, action in stream(120, seed=6):
+        learner.propose(obs)
+        learner.learn(obs, action)
+        learner.propose(obs)  # the tree of the decisions so far
+        grown.append(learner.state_dict()["tree"]["grown"])
+    assert all(g <= n for n, g in enumerate(grown, start=1))  # on the decisions so far
+    assert len(set(grown)) < len(grown) // 2  # kept, mostly
+    state = learner.state_dict()
+    del state["tree"]  # saved before the tree: regrown on the next proposal
+    restored = make_learner("sparc", seed=0)
+    restored.load_state_dict(state)
+    assert restored.propose(stream(1, seed=3)[0][0]).action in (0, 1, 2)
 
 
 def test_the_networks_and_the_linear_path_take_over_after_it() -> None:
