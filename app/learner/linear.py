@@ -4,7 +4,8 @@ A supervisor's rule of thresholds is, to a first approximation, linear in the in
 model fitted to convergence on a few dozen decisions draws its three regions nearly right, where
 the networks, a few Adam steps per decision, are still far from it. So while the learner is new
 to a child (the first ``SparcConfig.linear_decisions`` of its decisions, counted from the start,
-:meth:`~app.learner.sparc.SparcLearner.as_prior` or a detected change) both propose, and where
+:meth:`~app.learner.sparc.SparcLearner.as_prior` or a detected change; after the first
+``tree_decisions``, while the tree of ``tree.py`` proposes alone) both propose, and where
 they disagree the proposal is the more confident one's (the margin between its two best
 probabilities). The networks learn exactly as without it: their surprises are their own.
 
