@@ -16,6 +16,7 @@ from typing import Any
 
 from app.engine import Interaction
 from app.learner import make_learner
+from app.learner.base import configure_torch
 from app.sim import ChildEnv
 from app.supervisor import ScriptedSupervisor
 
@@ -41,6 +42,7 @@ def main(argv: Sequence[str] | None = None) -> None:
     args = parser.parse_args(argv)
     if args.steps <= 0 or args.seeds <= 0:
         parser.error("--steps and --seeds must be positive")
+    configure_torch()  # one thread, as the server and the CLI run torch
     variants: list[tuple[str, dict[str, Any]]] = [
         ("with the linear path", {}),
         ("without (linear_decisions=0)", {"linear_decisions": 0}),

@@ -17,6 +17,7 @@ no randomness: the same decisions give the same model, so a restored learner con
 
 from __future__ import annotations
 
+import math
 from typing import Any
 
 import numpy as np
@@ -44,9 +45,15 @@ class LinearPath:
 
     def probabilities(self, x: np.ndarray) -> np.ndarray:
         """The three probabilities at one input."""
-        z = _features(x.reshape(1, -1)) @ self.theta
-        e = np.exp(z[0] - z.max())
-        return e / e.sum()
+        # Nine products in plain floats: a few numpy calls on a (1, 4) row cost ten times more.
+        a, b, c = np.asarray(x, dtype=np.float64).reshape(-1).tolist()
+        a, b, c = (a - 0.5) * SCALE, (b - 0.5) * SCALE, (c - 0.5) * SCALE
+        w0, w1, w2, bias = self.theta.tolist()
+        z = [a * w0[k] + b * w1[k] + c * w2[k] + bias[k] for k in range(N_ACTIONS)]
+        top = max(z)
+        e = [math.exp(v - top) for v in z]
+        total = sum(e)
+        return np.array([v / total for v in e])
 
     def fit(self, states: np.ndarray, actions: np.ndarray, start: int) -> None:
         """A few Newton steps on the decisions ``states``/``actions`` (a new ``start``: from zero)."""
@@ -55,8 +62,7 @@ class LinearPath:
         f = _features(states)
         y = np.zeros((len(actions), N_ACTIONS))
         y[np.arange(len(actions)), actions] = 1.0
-        for _ in range(ITERATIONS):
-            self.theta = _newton_step(f, y, self.theta, self.ridge)
+        self.theta = _newton(f, y, self.theta, self.ridge, ITERATIONS)
 
     def state_dict(self) -> dict[str, Any]:
         """The weights (float64, as a nested list) and the first decision they were fitted from."""
@@ -111,35 +117,49 @@ def _features(states: np.ndarray) -> np.ndarray:
     return np.hstack([x, np.ones((len(x), 1))])
 
 
-def _objective(f: np.ndarray, y: np.ndarray, theta: np.ndarray, ridge: float) -> float:
-    z = f @ theta
-    top = z.max(axis=1)
-    log_sum = top + np.log(np.exp(z - top[:, None]).sum(axis=1))
-    return float((log_sum - (z * y).sum(axis=1)).sum() + 0.5 * ridge * (theta * theta).sum())
-
-
-def _newton_step(f: np.ndarray, y: np.ndarray, theta: np.ndarray, ridge: float) -> np.ndarray:
-    """One damped Newton step: the step is halved until the objective falls enough (Armijo)."""
+def _value(f: np.ndarray, y: np.ndarray, theta: np.ndarray, ridge: float) -> tuple[float, np.ndarray]:
+    """The penalised cross-entropy at ``theta`` and the probabilities it comes from."""
     z = f @ theta
     top = z.max(axis=1, keepdims=True)
     p = np.exp(z - top)
     total = p.sum(axis=1, keepdims=True)
     p /= total
-    start = float((top + np.log(total)).sum() - (z * y).sum() + 0.5 * ridge * (theta * theta).sum())
-    grad = f.T @ (p - y) + ridge * theta
-    # The Hessian of the cross-entropy in (feature, class) order: sum over decisions of
-    # (diag(p) - p p^T) ⊗ f f^T, plus the ridge.
-    w = -p[:, :, None] * p[:, None, :]
-    w[:, _DIAGONAL, _DIAGONAL] += p
-    fw = (f[:, :, None] * w.reshape(len(f), 1, -1)).reshape(len(f), -1)  # (n, f·a·b)
-    hessian = (f.T @ fw).reshape(N_FEATURES, N_FEATURES, N_ACTIONS, N_ACTIONS)
-    hessian = hessian.transpose(1, 2, 0, 3).reshape(N_FEATURES * N_ACTIONS, -1)
-    hessian[np.diag_indices_from(hessian)] += ridge
-    step = np.linalg.solve(hessian, grad.reshape(-1)).reshape(theta.shape)
-    slope = float((grad * step).sum())  # the Newton decrement, squared
-    if slope < 1e-9:
-        return theta  # converged: nothing a step could gain
-    a = 1.0
-    while a > 1e-4 and _objective(f, y, theta - a * step, ridge) > start - 1e-4 * a * slope:
-        a *= 0.5
-    return theta - a * step
+    value = float((top + np.log(total)).sum() - (z * y).sum() + 0.5 * ridge * (theta * theta).sum())
+    return value, p
+
+
+def _newton(f: np.ndarray, y: np.ndarray, theta: np.ndarray, ridge: float, steps: int) -> np.ndarray:
+    """``steps`` damped Newton steps, each halved until the objective falls enough (Armijo).
+
+    The objective and the probabilities at the accepted point are the next step's start: each
+    step evaluates the model once per trial of its line search (nearly always one), no more."""
+    value, p = _value(f, y, theta, ridge)
+    for _ in range(steps):
+        grad = f.T @ (p - y) + ridge * theta
+        step = np.linalg.solve(_hessian(f, p, ridge), grad.reshape(-1)).reshape(theta.shape)
+        slope = float((grad * step).sum())  # the Newton decrement, squared
+        if slope < 1e-9:
+            break  # converged: nothing a step could gain
+        a = 1.0
+        while True:
+            trial = theta - a * step
+            trial_value, trial_p = _value(f, y, trial, ridge)
+            if a <= 1e-4 or trial_value <= value - 1e-4 * a * slope:
+                break
+            a *= 0.5
+        theta, value, p = trial, trial_value, trial_p
+    return theta
+
+
+def _hessian(f: np.ndarray, p: np.ndarray, ridge: float) -> np.ndarray:
+    """The cross-entropy's Hessian in (feature, class) order, plus the ridge.
+
+    It is the sum over decisions of (diag(p) - p p^T) ⊗ f f^T. With g = f ⊗ p per decision the
+    p p^T part is g^T g, and the diag(p) part f^T g on the diagonal class blocks: two products."""
+    g = (f[:, :, None] * p[:, None, :]).reshape(len(f), -1)  # (n, feature·class)
+    hessian = -(g.T @ g)
+    blocks = hessian.reshape(N_FEATURES, N_ACTIONS, N_FEATURES, N_ACTIONS)
+    diagonal = (f.T @ g).reshape(N_FEATURES, N_FEATURES, N_ACTIONS).transpose(2, 0, 1)
+    blocks[:, _DIAGONAL, :, _DIAGONAL] += diagonal
+    hessian.flat[:: N_FEATURES * N_ACTIONS + 1] += ridge
+    return hessian
