@@ -19,6 +19,7 @@ from pydantic import BaseModel
 
 from app.domain import Permission
 from app.live.errors import InvalidRequest
+from app.live.service import LiveService
 from app.sessions.export import export_bytes
 from app.web.account_schemas import MeOut, UserOut
 from app.web.auth import UserDep, allow, api_user
@@ -120,20 +121,22 @@ def get_proposal(session_id: str, live: LiveDep) -> Response:
 @router.post("/sessions/{session_id}/decisions", response_model=DecisionOut, dependencies=SUPERVISE)
 async def decide(session_id: str, body: DecisionIn, user: UserDep, live: LiveDep) -> Response:
     """Accept (``action`` null or the proposed one) or override the pending proposal."""
-
-    def run() -> Response:
-        outcome = live.decide(
-            session_id,
-            body.proposal_id,
-            body.action,
-            response_time_ms=body.response_time_ms,
-            decided_by=user.user.username,
-        )
-        return json_response(DecisionOut.of(outcome))
-
     # ``async def`` with one hop to a live worker: a plain ``def`` route would make the same hop
     # through anyio's thread pool, whose queue costs more per request (docs/scaling.md, section 2).
-    return await asyncio.wrap_future(live.submit(run))
+    # A script's request usually skips this route: app/web/fast.py runs the same call.
+    return await asyncio.wrap_future(live.submit(run_decision, live, session_id, body, user.user.username))
+
+
+def run_decision(live: LiveService, session_id: str, body: DecisionIn, decided_by: str) -> Response:
+    """The decision and its response, on a live worker (the route's and the fast path's one call)."""
+    outcome = live.decide(
+        session_id,
+        body.proposal_id,
+        body.action,
+        response_time_ms=body.response_time_ms,
+        decided_by=decided_by,
+    )
+    return json_response(DecisionOut.of(outcome))
 
 
 @router.post("/sessions/{session_id}/pause", response_model=SessionOut, dependencies=SUPERVISE)

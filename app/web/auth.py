@@ -62,12 +62,16 @@ class Principal:
         return permission in GRANTS[self.user.role]
 
 
-def _bearer(request: Request) -> str | None:
-    header = request.headers.get("authorization")
+def bearer_token(header: str | None) -> str | None:
+    """The token of an ``Authorization`` header: ``None`` without one, ``""`` for another scheme."""
     if header is None:
         return None
     scheme, _, token = header.partition(" ")
     return token.strip() if scheme.lower() == "bearer" else ""
+
+
+def _bearer(request: Request) -> str | None:
+    return bearer_token(request.headers.get("authorization"))
 
 
 def identify(services: Services, request: Request) -> Principal | None:
@@ -107,20 +111,31 @@ def _who(services: Services, request: Request) -> Principal | None:
     return principal
 
 
+def kept_principal(services: Services, token: str | None) -> Principal | None:
+    """The principal of a token checked lately (:mod:`app.web.principals`), or ``None``."""
+    user = services.tokens.get(token) if token else None
+    return None if user is None else Principal(user, "token")
+
+
+def touch_in_memory(services: Services, principal: Principal, session_id: str, method: str) -> bool:
+    """Check ownership from the session in memory (raising as :func:`check_ownership`); ``False``
+    when it is not in memory (its owner is in the database)."""
+    live = services.live.registry.get(session_id)
+    if live is None:
+        return False
+    _may_touch(principal, live.owner, session_id, method)
+    return True
+
+
 def _quick(services: Services, request: Request) -> Principal | None:
     """The principal without blocking, or ``None`` when it takes the database: a token checked
-    lately (:mod:`app.web.principals`) for a session in memory (or a route without one)."""
-    token = _bearer(request)
-    user = services.tokens.get(token) if token else None
-    if user is None:
+    lately for a session in memory (or a route without one)."""
+    principal = kept_principal(services, _bearer(request))
+    if principal is None:
         return None
-    principal = Principal(user, "token")
     session_id = request.path_params.get("session_id")
-    if session_id is not None:
-        live = services.live.registry.get(str(session_id))
-        if live is None:  # not in memory: its owner is in the database
-            return None
-        _may_touch(principal, live.owner, str(session_id), request.method)
+    if session_id is not None and not touch_in_memory(services, principal, str(session_id), request.method):
+        return None
     return principal
 
 
@@ -190,12 +205,17 @@ def current(request: Request) -> Principal:
     return principal
 
 
+def require(principal: Principal, permission: Permission) -> None:
+    """Raise :class:`Forbidden` unless the principal's role grants ``permission``."""
+    if not principal.may(permission):
+        raise Forbidden(f"your role may not do this (it needs the {permission} permission)")
+
+
 def allow(permission: Permission) -> Any:
     """A route's declared need: ``dependencies=[allow(Permission.SUPERVISE)]`` (403 without it)."""
 
     async def check(request: Request) -> None:
-        if not current(request).may(permission):
-            raise Forbidden(f"your role may not do this (it needs the {permission} permission)")
+        require(current(request), permission)
 
     check.permission = permission  # type: ignore[attr-defined]  # read by the route-table test
     return Depends(check)
