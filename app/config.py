@@ -35,6 +35,10 @@ class Settings(BaseSettings):
     never run on the event loop)."""
     access_log: bool = False
     """One log line per request (uvicorn's access log); off by default: it costs CPU per decision."""
+    fast_decisions: bool = True
+    """A script's decision (``POST /api/sessions/{id}/decisions`` with a token checked lately, for a
+    session in memory) is answered by a bare ASGI layer, not FastAPI's routing (``app/web/fast.py``,
+    ``docs/scaling.md``); false: every request goes through FastAPI (the answers are the same)."""
 
     # -- people and security (docs/security.md) ----------------------------------------------------
     allowed_hosts: Annotated[tuple[str, ...], NoDecode] = ("127.0.0.1", "localhost", "::1")

@@ -17,6 +17,7 @@ from app.config import Settings
 from app.live.clock import Clock
 from app.web import api, docs, events, login, pages, progress, review, studies, study_pages
 from app.web.errors import BodySizeLimit, install_error_handlers
+from app.web.fast import FastDecisions, FastStats
 from app.web.lifespan import make_lifespan
 from app.web.security import Guard
 
@@ -50,6 +51,9 @@ def create_app(settings: Settings | None = None, *, clock: Clock | None = None) 
     app.state.templates = templates
     app.state.reviews = review.ReviewCache()
     install_error_handlers(app)
+    app.state.fast = FastStats()  # what the decision's fast path answered, and what it passed on
+    if settings.fast_decisions:  # inside the body limit and the guard (added later: outer)
+        app.add_middleware(FastDecisions, stats=app.state.fast)
     app.add_middleware(
         BodySizeLimit, max_bytes=settings.max_body_bytes, overrides={"/api/models": settings.max_model_bytes}
     )

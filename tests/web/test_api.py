@@ -52,8 +52,16 @@ def proposal(client: TestClient, sid: str) -> dict[str, Any]:
     return dict(r.json())
 
 
-def decide(client: TestClient, sid: str, pid: str, action: str | None) -> Any:
-    return client.post(f"/api/sessions/{sid}/decisions", json={"proposal_id": pid, "action": action})
+def decide(client: TestClient, sid: str, pid: str, action: str | None, *, fast: bool = True) -> Any:
+    """A script's decision: by the fast path (``app/web/fast.py``), refused or not, unless ``fast``
+    is false (an ended session is not in memory: the route reads its owner). The route also takes
+    the one request every 2 s whose kept token has run out (``app/web/principals.py``)."""
+    stats = client.app.state.fast  # type: ignore[attr-defined]
+    served, rechecked = stats.served, stats.passed["token not kept"]
+    r = client.post(f"/api/sessions/{sid}/decisions", json={"proposal_id": pid, "action": action})
+    took = (stats.served - served, stats.passed["token not kept"] - rechecked)
+    assert took in (((1, 0), (0, 1)) if fast else ((0, 0),)), f"not the path expected: {dict(stats.passed)}"
+    return r
 
 
 def steps_of(client: TestClient, sid: str) -> int:
@@ -260,7 +268,7 @@ def test_pause_resume_end(client: TestClient, clock: FakeClock) -> None:
     r = client.post(f"/api/sessions/{sid}/end")
     assert r.status_code == 200 and r.json()["status"] == "ended" and r.json()["ended_at"]
     assert client.get(f"/api/sessions/{sid}/proposal").status_code == 409
-    assert decide(client, sid, pid, None).status_code == 409
+    assert decide(client, sid, pid, None, fast=False).status_code == 409
     for verb in ("pause", "resume"):
         r = client.post(f"/api/sessions/{sid}/{verb}")
         assert r.status_code == 409 and "ended" in r.json()["detail"]
