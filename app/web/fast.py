@@ -1,8 +1,8 @@
 """The decision's fast path: a script's ``POST /api/sessions/{id}/decisions`` without FastAPI's machinery.
 
 A scripted supervisor sends one request shape over and over, and FastAPI's per-request work
-(routing, solving five dependencies, the ``Request`` objects, the exit stacks, the response's
-checks) was a large share of a decision's server CPU (``docs/scaling.md``, section 2). This bare
+(routing, solving four dependencies and the body, the ``Request`` objects, the exit stacks) was a
+large share of a decision's server CPU (``docs/scaling.md``, section 2). This bare
 ASGI layer, inside :class:`~app.web.security.Guard` and :class:`~app.web.errors.BodySizeLimit` (so
 the host check, the security headers and the body limit apply as to any request), answers that
 request itself when it is certain to answer exactly as the route would, with the same code:
