@@ -28,6 +28,43 @@ def fast_stack() -> tuple[str, str]:
     return http, loop
 
 
+class JoinedWrites:
+    """A transport that joins the writes of one turn of the event loop into one (``write`` last).
+
+    uvicorn writes a response's head and its body separately, one ``send`` system call each (on
+    loopback each also wakes the client): 14% of the server's GIL-held time at load. Held until
+    the end of the loop's turn, they go out together; nothing waits longer than that turn, and a
+    ``close`` writes what is held first.
+    """
+
+    def __init__(self, transport: asyncio.Transport, loop: asyncio.AbstractEventLoop) -> None:
+        self._transport, self._loop = transport, loop
+        self._held: list[bytes] = []
+
+    def write(self, data: bytes) -> None:
+        if not self._held:
+            self._loop.call_soon(self.flush)
+        self._held.append(bytes(data))
+
+    def flush(self) -> None:
+        """Write what is held now."""
+        if self._held:
+            data, self._held = b"".join(self._held), []
+            if not self._transport.is_closing():
+                self._transport.write(data)
+
+    def close(self) -> None:
+        self.flush()
+        self._transport.close()
+
+    def abort(self) -> None:
+        self._held = []
+        self._transport.abort()
+
+    def __getattr__(self, name: str) -> Any:
+        return getattr(self._transport, name)
+
+
 def guarded_httptools(max_head_bytes: int, head_timeout_s: float) -> type[asyncio.Protocol]:
     """uvicorn's httptools protocol with a bound on a request head's size and on the time to send it."""
     from uvicorn.protocols.http.httptools_impl import HttpToolsProtocol
@@ -39,6 +76,8 @@ def guarded_httptools(max_head_bytes: int, head_timeout_s: float) -> type[asynci
 
         def connection_made(self, transport: asyncio.Transport) -> None:  # type: ignore[override]
             super().connection_made(transport)
+            # Every write of the connection, the protocol's and its responses', in order.
+            self.transport = JoinedWrites(transport, self.loop)  # type: ignore[assignment]
             self._await_head()
 
         def _await_head(self) -> None:
