@@ -17,6 +17,7 @@ from typing import Any
 
 from app.engine import Interaction
 from app.learner import make_learner
+from app.learner.base import configure_torch
 from app.sim import ChildEnv
 from app.supervisor import ScriptedSupervisor
 
@@ -42,6 +43,7 @@ def main(argv: Sequence[str] | None = None) -> None:
     args = parser.parse_args(argv)
     if args.steps <= 0 or args.seeds <= 0:
         parser.error("--steps and --seeds must be positive")
+    configure_torch()  # one thread, as the server and the CLI run torch
     variants: list[tuple[str, dict[str, Any]]] = [
         ("the default (the tree proposes)", {}),
         ("the linear path instead (tree_decisions=0)", {"tree_decisions": 0}),
