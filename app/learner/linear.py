@@ -24,7 +24,7 @@ from typing import Any
 import numpy as np
 
 from app.domain import N_ACTIONS
-from app.learner.tree import tree_proposal, young_tree
+from app.learner.tree import score_young, tree_leads, tree_proposal, young_tree
 
 N_FEATURES = 4  # three inputs and a constant
 _DIAGONAL = np.arange(N_ACTIONS)
@@ -82,10 +82,10 @@ class LinearPath:
 def propose(
     learner: Any, x: Any, net: list[float], action: int, confidence: float
 ) -> tuple[list[float], int, float]:
-    """The learner's proposal while it is new to the child: the tree's (``tree.py``) for its
-    first ``tree_decisions`` decisions, then the linear path's beside the networks'."""
+    """The learner's proposal while it is new to the child: the tree's (``tree.py``) while it has
+    made no more mistakes on this child than the rest, else the linear path's beside the networks'."""
     tree = young_tree(learner)
-    if tree is not None:
+    if tree is not None and tree_leads(learner):
         return tree_proposal(tree, x.numpy())
     first, path = learner._prior, learner._linear
     if learner.decisions - first >= learner.config.linear_decisions or path.start != first:
@@ -93,15 +93,25 @@ def propose(
     return combine(net, action, confidence, learner._linear.probabilities(x.numpy()))
 
 
-def follow(learner: Any) -> None:
-    """Refit the linear path on the child's decisions after a new one, while it proposes."""
-    n, first, path = learner.decisions, learner._prior, learner._linear
-    if not learner.config.tree_decisions <= n - first < learner.config.linear_decisions or n == first:
-        return  # the tree proposes (it is not fitted for nothing), or too late
+def follow(learner: Any, net_action: int, net_confidence: float) -> None:
+    """After a new decision: score the young tree against the rest on it (``tree.score_young``),
+    then refit the linear path, while it proposes. ``net_*``: the networks' proposal for it."""
+    n, first, path, c = learner.decisions, learner._prior, learner._linear, learner.config
+    since = n - first
+    if since <= 0 or (since > c.tree_decisions and since >= c.linear_decisions):
+        return
     rows = learner._replay_np[first:n]
     newest = rows[-1]
-    right = int(path.probabilities(newest[:3]).argmax()) == int(newest[3:].argmax())
-    if path.start == first and right and (n - first) % REFIT_EVERY:
+    wanted = int(newest[3:].argmax())
+    linear = path.probabilities(newest[:3]) if path.start == first else None
+    if since <= c.tree_decisions:  # the tree was in play for this decision
+        other = net_action
+        if linear is not None and since <= c.linear_decisions:
+            other = combine([], net_action, net_confidence, linear)[1]
+        score_young(learner, newest[:3], wanted, other)
+    if since >= c.linear_decisions:
+        return  # too late for the linear path
+    if linear is not None and int(linear.argmax()) == wanted and since % REFIT_EVERY:
         return  # it was right and the fit moves little: refit on a mistake or now and then
     path.fit(rows[:, :3], rows[:, 3:].argmax(axis=1), first)
 

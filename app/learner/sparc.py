@@ -125,6 +125,7 @@ class SparcLearner:
         self._only_new = False
         self._linear = LinearPath(c.linear_ridge)
         self._tree_cache: Any = None  # the young tree and when it was grown (tree.py)
+        self._young = [0, 0, 0]  # for which first decision: the tree's and the other side's mistakes
 
     # -- propose ----------------------------------------------------------------------------
 
@@ -179,7 +180,7 @@ class SparcLearner:
             watch_for_change(self, confidence)
             if self.config.supersede_radius > 0 and self._prior:
                 supersede(self, action)
-        follow(self)
+        follow(self, predicted, confidence)
         return schedule(self, predicted != action, due)
 
     # -- a new child -------------------------------------------------------------------------

@@ -31,6 +31,9 @@ MAX_DEPTH = 12
 """Deeper nodes become leaves (the most frequent action): a bound on the cost per decision."""
 REGROW_EVERY = 10
 """A decision the tree got right, outside every gap, regrows it only every this many decisions."""
+SLACK = 1
+"""The tree proposes while it has made at most this many more mistakes on the child than the
+linear path with the networks (``docs/learners.md``: 0, 1 and 2 measured)."""
 
 
 class Tree:
@@ -168,20 +171,42 @@ def young_tree(learner: Any) -> Tree | None:
     return tree
 
 
-def tree_state(learner: Any) -> dict[str, int] | None:
+def score_young(learner: Any, x: np.ndarray, wanted: int, other: int) -> None:
+    """Count the tree's mistake and the other side's (``other``: the linear path with the networks,
+    or the networks alone) on the newest decision, each as it would have proposed it.
+
+    Both are counted from the child's first decision (:func:`tree_leads`): the tree's shape suits a
+    rule of thresholds on the inputs, and a rule that is not one (a diagonal boundary) is drawn
+    as a staircase that the linear path draws better; the counts say which this child's is."""
+    young, first, cached = learner._young, learner._prior, learner._tree_cache
+    if young[0] != first:
+        young[:] = [first, 0, 0]
+    tree = cached[4] if cached is not None and cached[0] == first else None
+    young[1] += int((tree_proposal(tree, x)[1] if tree is not None else other) != wanted)
+    young[2] += int(other != wanted)
+
+
+def tree_leads(learner: Any) -> bool:
+    """Whether the tree proposes: it has made no more mistakes on this child than the other side."""
+    first, tree_mistakes, other_mistakes = learner._young
+    return bool(first != learner._prior or tree_mistakes <= other_mistakes + SLACK)
+
+
+def tree_state(learner: Any) -> dict[str, Any] | None:
     """What :func:`young_tree` last used: at which (first, decisions, clock), grown on how many."""
-    cached = learner._tree_cache
+    cached, young = learner._tree_cache, {"young": list(learner._young)}
     if cached is None:
-        return None
+        return young if any(learner._young) else None
     first, n, clock, grown, _ = cached
-    return {"first": first, "decisions": n, "clock": clock, "grown": grown}
+    return {"first": first, "decisions": n, "clock": clock, "grown": grown, **young}
 
 
-def load_tree_state(learner: Any, state: dict[str, int] | None) -> None:
+def load_tree_state(learner: Any, state: dict[str, Any] | None) -> None:
     """Regrow the tree :func:`tree_state` describes from the restored replay (None: no tree)."""
     learner._tree_cache = None
-    s = state or {"first": 0, "decisions": 0, "clock": 0, "grown": 0}
-    first, grown = int(s["first"]), int(s["grown"])
+    s = state or {}
+    learner._young = [int(v) for v in s.get("young", [0, 0, 0])]
+    first, grown = int(s.get("first", 0)), int(s.get("grown", 0))
     if first < grown <= learner.decisions:  # else stale (a decision forgotten since): regrown when due
         rows = learner._replay_np[first:grown]
         tree = grow(rows[:, :3], rows[:, 3:].argmax(axis=1))
