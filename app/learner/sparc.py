@@ -297,9 +297,13 @@ class SparcLearner:
 
     def _prior_minibatch(self) -> torch.Tensor:
         """Per member: the newest decision, then prior ones (a shrinking share), then the new
-        child's: from its recent ones and from all of them, shared as usual."""
+        child's: from its recent ones and from all of them, shared as usual. With a prior
+        strength of 0 (after a detected change) and no more than ``batch_size`` new decisions:
+        every new one, once, as a fresh learner's minibatch is (``docs/learners.md``)."""
         n, k, b, p = self.decisions, self.config.members, self.config.batch_size, self._prior
         new = n - p
+        if self._prior_strength == 0.0 and new <= b:  # no prior one is drawn: as a fresh learner
+            return self._replay[p:n].expand(k, new, -1)
         strength = 0.0 if self._only_new else self._prior_strength
         q = round((b - 1) * strength / (strength + new)) if p else 0
         r = round((b - 1 - q) * self.config.recent_share)

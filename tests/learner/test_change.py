@@ -52,6 +52,31 @@ def test_retraining_on_shuffled_children_never_settles_so_detects_no_change():
     assert learner.changes == 0  # type: ignore[attr-defined]
 
 
+
+def test_after_a_change_each_minibatch_is_every_new_decision_once_while_they_are_few():
+    learner = make_learner("sparc", seed=0)
+    assert isinstance(learner, SparcLearner)
+    supervised(learner, 450, ProfileChange(400, get_profile("high")))
+    p, n, k = learner.prior_decisions, learner.decisions, learner.config.members
+    assert learner.changes == 1 and 0 < n - p <= learner.config.batch_size
+    x, onehot = learner._minibatch()  # as a fresh learner's: no draws, no old child's decision
+    expected = learner._normalised(learner._replay[p:n])
+    assert x.shape == (k, n - p, 3)
+    assert torch.equal(x[1], expected[:, :3]) and torch.equal(onehot[1], expected[:, 3:])
+    supervised(learner, 200, child="high", seed=1)
+    assert learner.decisions - learner.prior_decisions > learner.config.batch_size
+    assert learner._minibatch()[0].shape == (k, learner.config.batch_size, 3)
+
+
+def test_after_as_prior_few_new_decisions_still_share_the_minibatch_with_prior_ones():
+    learner = make_learner("sparc", seed=0)
+    assert isinstance(learner, SparcLearner)
+    supervised(learner, 200, child="low")
+    learner.as_prior()
+    supervised(learner, 20, child="high", seed=1)
+    x, _ = learner._minibatch()
+    assert x.shape == (learner.config.members, learner.config.batch_size, 3)
+
 @pytest.mark.parametrize("cut", [430, 600])
 def test_a_round_trip_after_a_change_continues_bit_for_bit(cut: int):
     env = ChildEnv("low", change=ProfileChange(400, get_profile("high")))
