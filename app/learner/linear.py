@@ -3,8 +3,9 @@
 A supervisor's rule of thresholds is, to a first approximation, linear in the inputs: a logistic
 model fitted to convergence on a few dozen decisions draws its three regions nearly right, where
 the networks, a few Adam steps per decision, are still far from it. So while the learner is new
-to a child (the first ``SparcConfig.linear_decisions`` of its decisions, counted from the start,
-:meth:`~app.learner.sparc.SparcLearner.as_prior` or a detected change) both propose, and where
+to a child (the first ``SparcConfig.linear_decisions`` of its decisions, counted from the start or
+:meth:`~app.learner.sparc.SparcLearner.as_prior`; ``change_linear_decisions`` from a detected
+change) both propose, and where
 they disagree the proposal is the more confident one's (the margin between its two best
 probabilities). The networks learn exactly as without it: their surprises are their own.
 
@@ -76,7 +77,7 @@ def propose(
 ) -> tuple[list[float], int, float]:
     """The learner's proposal with the linear path's, while it is new to the child."""
     first, path = learner._prior, learner._linear
-    if learner.decisions - first >= learner.config.linear_decisions or path.start != first:
+    if learner.decisions - first >= _window(learner) or path.start != first:
         return net, action, confidence  # too late, or not yet fitted on this child
     return combine(net, action, confidence, learner._linear.probabilities(x.numpy()))
 
@@ -84,7 +85,7 @@ def propose(
 def follow(learner: Any) -> None:
     """Refit the linear path on the child's decisions after a new one, while it proposes."""
     n, first, path = learner.decisions, learner._prior, learner._linear
-    if not 0 < n - first < learner.config.linear_decisions:
+    if not 0 < n - first < _window(learner):
         return
     rows = learner._replay_np[first:n]
     newest = rows[-1]
@@ -92,6 +93,12 @@ def follow(learner: Any) -> None:
     if path.start == first and right and (n - first) % REFIT_EVERY:
         return  # it was right and the fit moves little: refit on a mistake or now and then
     path.fit(rows[:, :3], rows[:, 3:].argmax(axis=1), first)
+
+
+def _window(learner: Any) -> int:
+    """How many of a child's first decisions it proposes for (after a detected change: its own knob)."""
+    c = learner.config
+    return c.change_linear_decisions if learner.changes else c.linear_decisions
 
 
 def combine(

@@ -105,9 +105,14 @@ class SparcConfig:
     of it (in standardised inputs) that chose another action leave the replay: the new child's
     decision supersedes the earlier children's where they disagree, the rest is kept (0: never)."""
     linear_decisions: int = 300
-    """For this many of a child's first decisions (from the start, :meth:`as_prior` or a detected
-    change) a logistic model fitted on them proposes beside the networks, and the more confident
-    of the two wins where they disagree (``app/learner/linear.py``; 0: never)."""
+    """For this many of a child's first decisions (from the start or :meth:`as_prior`; after a
+    detected change ``change_linear_decisions``) a logistic model fitted on them proposes beside
+    the networks, and the more confident of the two wins where they disagree
+    (``app/learner/linear.py``; 0: never)."""
+    change_linear_decisions: int = 50
+    """``linear_decisions`` after a detected change (0: the networks alone): the networks keep the
+    old child's structure, shrunk, and learn the new decisions as a fresh learner would, so the
+    linear model helps for less long than on a new child (``docs/learners.md``)."""
     linear_ridge: float = 1e-4
     """The ridge penalty of that logistic model (on every weight, the inputs scaled to ±5)."""
     beta1: float = 0.9
@@ -128,6 +133,7 @@ class SparcConfig:
             "change_boost_surprises",
             "change_confident_surprises",
             "linear_decisions",
+            "change_linear_decisions",
         ):
             _check(name, getattr(self, name), int, lambda v: v >= 0, "a non-negative integer")
         _check("change_window", self.change_window, int, lambda v: v > 0, "a positive integer")

@@ -52,7 +52,6 @@ def test_retraining_on_shuffled_children_never_settles_so_detects_no_change():
     assert learner.changes == 0  # type: ignore[attr-defined]
 
 
-
 def test_after_a_change_each_minibatch_is_every_new_decision_once_while_they_are_few():
     learner = make_learner("sparc", seed=0)
     assert isinstance(learner, SparcLearner)
@@ -76,6 +75,16 @@ def test_after_as_prior_few_new_decisions_still_share_the_minibatch_with_prior_o
     supervised(learner, 20, child="high", seed=1)
     x, _ = learner._minibatch()
     assert x.shape == (learner.config.members, learner.config.batch_size, 3)
+
+
+@pytest.mark.parametrize(("after_change", "refitted"), [(0, False), (50, True)])
+def test_after_a_change_the_linear_path_proposes_for_change_linear_decisions(after_change, refitted):
+    learner = make_learner("sparc", seed=0, change_linear_decisions=after_change)
+    assert isinstance(learner, SparcLearner)
+    supervised(learner, 450, ProfileChange(400, get_profile("high")))
+    assert learner.changes == 1
+    assert (learner.state_dict()["linear"]["start"] == learner.prior_decisions) is refitted
+
 
 @pytest.mark.parametrize("cut", [430, 600])
 def test_a_round_trip_after_a_change_continues_bit_for_bit(cut: int):
@@ -112,7 +121,13 @@ def test_supersede_drops_only_nearby_prior_decisions_of_another_action():
 
 @pytest.mark.parametrize(
     ("field", "value"),
-    [("change_window", 0), ("change_settled", 1.5), ("change_shrink", 0.0), ("supersede_radius", -1.0)],
+    [
+        ("change_window", 0),
+        ("change_settled", 1.5),
+        ("change_shrink", 0.0),
+        ("supersede_radius", -1.0),
+        ("change_linear_decisions", -1),
+    ],
 )
 def test_bad_change_knobs_are_refused(field: str, value: object):
     with pytest.raises(ValueError, match=field):
