@@ -3,9 +3,9 @@
 A supervisor's rule of thresholds is, to a first approximation, linear in the inputs: a logistic
 model fitted to convergence on a few dozen decisions draws its three regions nearly right, where
 the networks, a few Adam steps per decision, are still far from it. So while the learner is new
-to a child (the first ``SparcConfig.linear_decisions`` of its decisions, counted from the start,
-:meth:`~app.learner.sparc.SparcLearner.as_prior` or a detected change; after the first
-``tree_decisions``, while the tree of ``tree.py`` proposes alone) both propose, and where
+to a child (the first ``SparcConfig.linear_decisions`` of its decisions, counted from the start or
+:meth:`~app.learner.sparc.SparcLearner.as_prior`; ``change_linear_decisions`` from a detected
+change; the tree of ``tree.py`` proposes ahead of both while it leads) both propose, and where
 they disagree the proposal is the more confident one's (the margin between its two best
 probabilities). The networks learn exactly as without it: their surprises are their own.
 
@@ -88,7 +88,7 @@ def propose(
     if tree is not None and tree_leads(learner):
         return tree_proposal(tree, x.numpy())
     first, path = learner._prior, learner._linear
-    if learner.decisions - first >= learner.config.linear_decisions or path.start != first:
+    if learner.decisions - first >= _window(learner) or path.start != first:
         return net, action, confidence  # too late, or not yet fitted on this child
     return combine(net, action, confidence, learner._linear.probabilities(x.numpy()))
 
@@ -98,7 +98,8 @@ def follow(learner: Any, net_action: int, net_confidence: float) -> None:
     then refit the linear path, while it proposes. ``net_*``: the networks' proposal for it."""
     n, first, path, c = learner.decisions, learner._prior, learner._linear, learner.config
     since = n - first
-    if since <= 0 or (since > c.tree_decisions and since >= c.linear_decisions):
+    window = _window(learner)
+    if since <= 0 or (since > c.tree_decisions and since >= window):
         return
     rows = learner._replay_np[first:n]
     newest = rows[-1]
@@ -106,14 +107,20 @@ def follow(learner: Any, net_action: int, net_confidence: float) -> None:
     linear = path.probabilities(newest[:3]) if path.start == first else None
     if since <= c.tree_decisions:  # the tree was in play for this decision
         other = net_action
-        if linear is not None and since <= c.linear_decisions:
+        if linear is not None and since <= window:
             other = combine([], net_action, net_confidence, linear)[1]
         score_young(learner, newest[:3], wanted, other)
-    if since >= c.linear_decisions:
+    if since >= window:
         return  # too late for the linear path
     if linear is not None and int(linear.argmax()) == wanted and since % REFIT_EVERY:
         return  # it was right and the fit moves little: refit on a mistake or now and then
     path.fit(rows[:, :3], rows[:, 3:].argmax(axis=1), first)
+
+
+def _window(learner: Any) -> int:
+    """How many of a child's first decisions it proposes for (after a detected change: its own knob)."""
+    c = learner.config
+    return c.change_linear_decisions if learner.changes else c.linear_decisions
 
 
 def combine(
