@@ -59,9 +59,11 @@ def test_only_surprises_at_or_above_the_confidence_bar_count(bar: float, changes
 
 
 def test_the_boost_updates_after_every_decision_for_a_while_then_every_second():
-    # The networks alone propose after the change (no linear path), so that its own proposals
+    # The networks alone propose after the change (no tree, no linear path), so that its own proposals
     # never surprise them.
-    learner = settled_learner(change_confident_surprises=2, change_boost=30, change_linear_decisions=0)
+    learner = settled_learner(
+        change_confident_surprises=2, change_boost=30, change_linear_decisions=0, tree_decisions=0
+    )
     confident_surprise(learner, 1)
     confident_surprise(learner, 2)
     assert learner.changes == 1

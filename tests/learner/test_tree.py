@@ -97,14 +97,59 @@ def test_it_is_regrown_after_a_decision_it_got_wrong_or_left_open_and_every_tent
 def test_the_networks_and_the_linear_path_take_over_after_it() -> None:
     pairs = stream(80, seed=9)
     learner = make_learner("sparc", seed=1, tree_decisions=20, linear_decisions=60)
-    made = proposals(learner, pairs[:19])
-    assert np.array_equal(learner.state_dict()["linear"]["theta"], np.zeros((4, 3)))  # not fitted
-    proposals(learner, pairs[19:21])
+    made = proposals(learner, pairs[:21])
+    # The linear path is fitted beside the tree (it is scored against it), and proposes after it.
     assert np.abs(np.array(learner.state_dict()["linear"]["theta"])).max() > 0
+    without = make_learner("sparc", seed=1, tree_decisions=0, linear_decisions=60)
+    assert proposals(without, pairs[:21])[0] == made[0]  # no decision yet: the networks propose
+    assert proposals(learner, pairs[21:]) == proposals(without, pairs[21:])
     networks = make_learner("sparc", seed=1, tree_decisions=0, linear_decisions=0)
-    alone = proposals(networks, pairs[:19])
-    assert made[0] == alone[0]  # no decision yet: the networks propose
-    assert made[1:] != alone[1:]
+    assert made[1:] != proposals(networks, pairs[:21])[1:]
+
+
+def diagonal(obs: np.ndarray) -> int:
+    """A rule that is not thresholds on the inputs: motivation and engagement mixed."""
+    _performance, engagement, motivation = (float(v) for v in obs)
+    return rule(np.array([0.0, 0.65 * engagement + 0.35 * motivation, 0.65 * motivation + 0.35 * engagement]))
+
+
+def test_on_a_rule_of_thresholds_the_tree_keeps_proposing() -> None:
+    learner = make_learner("sparc", seed=3)
+    made = proposals(learner, stream(150, seed=12))
+    first, tree_mistakes, other_mistakes = learner.state_dict()["tree"]["young"]
+    assert first == 0 and tree_mistakes < other_mistakes
+    obs = stream(1, seed=40)[0][0]
+    assert learner.propose(obs).scores == make_learner_tree_scores(learner, obs)
+    without = proposals(make_learner("sparc", seed=3, tree_decisions=0), stream(150, seed=12))
+    wrong = [
+        sum(p.action != a for p, (_, a) in zip(m, stream(150, seed=12), strict=True)) for m in (made, without)
+    ]
+    assert wrong[0] < wrong[1]
+
+
+def make_learner_tree_scores(learner, obs: np.ndarray) -> tuple[float, ...]:
+    """The scores the young tree itself gives ``obs`` (what the learner proposes while it leads)."""
+    from app.learner.tree import young_tree
+
+    probs, _, _ = tree_proposal(young_tree(learner), obs)
+    return tuple(2.0 * q - 1.0 for q in probs)
+
+
+def test_on_a_diagonal_rule_the_linear_path_takes_over_from_the_tree() -> None:
+    rng = np.random.default_rng(8)
+    pairs = [(s, diagonal(s)) for s in rng.random((200, 3), dtype=np.float32)]
+    learner = make_learner("sparc", seed=3)
+    proposals(learner, pairs[:150])
+    _, tree_mistakes, other_mistakes = learner.state_dict()["tree"]["young"]
+    assert tree_mistakes > other_mistakes + 1
+    # Not leading, the tree leaves the proposals to the rest: those of a learner without it.
+    without = make_learner("sparc", seed=3, tree_decisions=0)
+    proposals(without, pairs[:150])
+    assert proposals(learner, pairs[150:160]) == proposals(without, pairs[150:160])
+    restored = make_learner("sparc", seed=0)
+    restored.load_state_dict(round_trip(learner))
+    assert restored.state_dict()["tree"]["young"] == learner.state_dict()["tree"]["young"]
+    assert proposals(restored, pairs[160:]) == proposals(learner, pairs[160:])
 
 
 def test_after_as_prior_it_grows_on_the_new_child_alone(labelled_set) -> None:
