@@ -16,19 +16,16 @@ winner-takes-all. What it adds, each to cut interventions (``docs/learners.md`` 
 5. **An ensemble** of ``members`` networks batched with ``torch.baddbmm``, each drawing its own
    minibatches: the proposal is the winner of their mean probabilities, the confidence the
    margin between the two best (low when the members disagree and when each is unsure).
-6. **A strong start while new to a child**: a classification tree proposes (``tree.py``), then a
-   logistic model beside the networks (``linear.py``).
+6. **A strong start while new to a child**: a tree (``tree.py``), a logistic model (``linear.py``).
 
 A learner trained on earlier children starts a new one with :meth:`SparcLearner.as_prior`
 (``sparc retrain`` saves its models so marked): the decisions so far become *prior* ones, whose
 share of each minibatch shrinks as the new child's decisions accumulate; the input statistics
 count for a few decisions only; the weights are shrunk (the proposals stay, the confidence
 falls) so that they move fast; and surprises are learnt from the new child's decisions only.
-A learner that was never marked does exactly what it did before.
 
 It knows nothing of the supervisor's rule or of the child: only that observations are three
-numbers. The passes are written out with torch ops under ``torch.no_grad()`` (autograd costs
-more than the arithmetic here); the tests check them against autograd and ``torch.optim.Adam``.
+numbers. The passes are torch ops under ``torch.no_grad()``, checked against autograd and Adam.
 """
 
 from __future__ import annotations
