@@ -5,7 +5,7 @@ model fitted to convergence on a few dozen decisions draws its three regions nea
 the networks, a few Adam steps per decision, are still far from it. So while the learner is new
 to a child (the first ``SparcConfig.linear_decisions`` of its decisions, counted from the start or
 :meth:`~app.learner.sparc.SparcLearner.as_prior`; ``change_linear_decisions`` from a detected
-change) both propose, and where
+change; the tree of ``tree.py`` proposes ahead of both while it leads) both propose, and where
 they disagree the proposal is the more confident one's (the margin between its two best
 probabilities). The networks learn exactly as without it: their surprises are their own.
 
@@ -24,6 +24,7 @@ from typing import Any
 import numpy as np
 
 from app.domain import N_ACTIONS
+from app.learner.tree import score_young, tree_leads, tree_proposal, young_tree
 
 N_FEATURES = 4  # three inputs and a constant
 _DIAGONAL = np.arange(N_ACTIONS)
@@ -81,22 +82,37 @@ class LinearPath:
 def propose(
     learner: Any, x: Any, net: list[float], action: int, confidence: float
 ) -> tuple[list[float], int, float]:
-    """The learner's proposal with the linear path's, while it is new to the child."""
+    """The learner's proposal while it is new to the child: the tree's (``tree.py``) while it has
+    made no more mistakes on this child than the rest, else the linear path's beside the networks'."""
+    tree = young_tree(learner)
+    if tree is not None and tree_leads(learner):
+        return tree_proposal(tree, x.numpy())
     first, path = learner._prior, learner._linear
     if learner.decisions - first >= _window(learner) or path.start != first:
         return net, action, confidence  # too late, or not yet fitted on this child
     return combine(net, action, confidence, learner._linear.probabilities(x.numpy()))
 
 
-def follow(learner: Any) -> None:
-    """Refit the linear path on the child's decisions after a new one, while it proposes."""
-    n, first, path = learner.decisions, learner._prior, learner._linear
-    if not 0 < n - first < _window(learner):
+def follow(learner: Any, net_action: int, net_confidence: float) -> None:
+    """After a new decision: score the young tree against the rest on it (``tree.score_young``),
+    then refit the linear path, while it proposes. ``net_*``: the networks' proposal for it."""
+    n, first, path, c = learner.decisions, learner._prior, learner._linear, learner.config
+    since = n - first
+    window = _window(learner)
+    if since <= 0 or (since > c.tree_decisions and since >= window):
         return
     rows = learner._replay_np[first:n]
     newest = rows[-1]
-    right = int(path.probabilities(newest[:3]).argmax()) == int(newest[3:].argmax())
-    if path.start == first and right and (n - first) % REFIT_EVERY:
+    wanted = int(newest[3:].argmax())
+    linear = path.probabilities(newest[:3]) if path.start == first else None
+    if since <= c.tree_decisions:  # the tree was in play for this decision
+        other = net_action
+        if linear is not None and since <= window:
+            other = combine([], net_action, net_confidence, linear)[1]
+        score_young(learner, newest[:3], wanted, other)
+    if since >= window:
+        return  # too late for the linear path
+    if linear is not None and int(linear.argmax()) == wanted and since % REFIT_EVERY:
         return  # it was right and the fit moves little: refit on a mistake or now and then
     path.fit(rows[:, :3], rows[:, 3:].argmax(axis=1), first)
 

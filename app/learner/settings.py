@@ -115,6 +115,10 @@ class SparcConfig:
     linear model helps for less long than on a new child (``docs/learners.md``)."""
     linear_ridge: float = 1e-4
     """The ridge penalty of that logistic model (on every weight, the inputs scaled to ±5)."""
+    tree_decisions: int = 300
+    """For this many of a child's first decisions (counted as ``linear_decisions``) a
+    classification tree grown on them proposes, ahead of the linear path and the networks
+    (``app/learner/tree.py``; 0: never)."""
     beta1: float = 0.9
     """Adam's first-moment decay."""
     beta2: float = 0.999
@@ -133,6 +137,7 @@ class SparcConfig:
             "change_boost_surprises",
             "change_confident_surprises",
             "linear_decisions",
+            "tree_decisions",
             "change_linear_decisions",
         ):
             _check(name, getattr(self, name), int, lambda v: v >= 0, "a non-negative integer")

@@ -16,18 +16,16 @@ winner-takes-all. What it adds, each to cut interventions (``docs/learners.md`` 
 5. **An ensemble** of ``members`` networks batched with ``torch.baddbmm``, each drawing its own
    minibatches: the proposal is the winner of their mean probabilities, the confidence the
    margin between the two best (low when the members disagree and when each is unsure).
-6. **A linear path while new to a child** (``linear.py``): a logistic model proposes beside them.
+6. **A strong start while new to a child**: a tree (``tree.py``), a logistic model (``linear.py``).
 
 A learner trained on earlier children starts a new one with :meth:`SparcLearner.as_prior`
 (``sparc retrain`` saves its models so marked): the decisions so far become *prior* ones, whose
 share of each minibatch shrinks as the new child's decisions accumulate; the input statistics
 count for a few decisions only; the weights are shrunk (the proposals stay, the confidence
 falls) so that they move fast; and surprises are learnt from the new child's decisions only.
-A learner that was never marked does exactly what it did before.
 
 It knows nothing of the supervisor's rule or of the child: only that observations are three
-numbers. The passes are written out with torch ops under ``torch.no_grad()`` (autograd costs
-more than the arithmetic here); the tests check them against autograd and ``torch.optim.Adam``.
+numbers. The passes are torch ops under ``torch.no_grad()``, checked against autograd and Adam.
 """
 
 from __future__ import annotations
@@ -53,6 +51,7 @@ from app.learner.base import as_input, seeded_generator
 from app.learner.ensemble import N_INPUTS, Ensemble
 from app.learner.linear import LinearPath, follow, propose
 from app.learner.settings import PriorSettings, SparcConfig
+from app.learner.tree import load_tree_state, tree_state
 
 #: Adam updates right after a decision is forgotten (``SparcLearner.forget``): the best of 0, 8,
 #: 32 and 64 in ``bench/assist.py`` (``docs/supervision.md``).
@@ -122,6 +121,8 @@ class SparcLearner:
         self._prior_strength = 0.0
         self._only_new = False
         self._linear = LinearPath(c.linear_ridge)
+        self._tree_cache: Any = None  # the young tree and when it was grown (tree.py)
+        self._young = [0, 0, 0]  # for which first decision: the tree's and the other side's mistakes
 
     # -- propose ----------------------------------------------------------------------------
 
@@ -176,7 +177,7 @@ class SparcLearner:
             watch_for_change(self, confidence)
             if self.config.supersede_radius > 0 and self._prior:
                 supersede(self, action)
-        follow(self)
+        follow(self, predicted, confidence)
         return schedule(self, predicted != action, due)
 
     # -- a new child -------------------------------------------------------------------------
@@ -362,6 +363,7 @@ class SparcLearner:
             "generator": self._generator.get_state(),
             "prior": {"decisions": self._prior, "strength": self._prior_strength},
             "linear": self._linear.state_dict(),
+            "tree": tree_state(self),
         }
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
@@ -394,6 +396,7 @@ class SparcLearner:
         self._prior = min(n, int(prior.get("decisions", 0)))
         self._prior_strength = float(prior.get("strength", 0.0))
         self._linear.load_state_dict(state.get("linear"))
+        load_tree_state(self, state.get("tree"))  # absent: saved before the tree, regrown when due
 
     # -- deferred regular rounds (issue 15, docs/scaling.md) ----------------------------------
 

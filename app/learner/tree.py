@@ -1,0 +1,213 @@
+"""A decision-tree path beside the sparc learner's networks, while it is new to a child.
+
+A supervisor's rule of thresholds splits the inputs along their axes; a classification tree grown
+on a child's first decisions draws such regions from a few dozen of them, corners included, where
+the networks are still far from them and a linear model cuts the corners diagonally. So for the
+first ``SparcConfig.tree_decisions`` decisions of a child (from the start,
+:meth:`~app.learner.sparc.SparcLearner.as_prior` or a detected change) the tree proposes.
+
+The tree: CART with the Gini impurity, grown until every leaf holds one action (or its decisions
+cannot be split: identical states, then the most frequent action, the lowest on a tie), each split
+at the midpoint between the two neighbouring values it separates. Ties between splits go to the
+lowest input, then the lowest threshold. numpy, float64, no randomness. It is regrown on the
+child's decisions after one it got wrong or left open, and every ``REGROW_EVERY`` decisions;
+which decisions it was grown on is part of the learner's state, so a restored learner proposes
+the same.
+
+Its confidence says where the decisions leave the boundary open: between the two neighbouring
+values of a split (its *gap*) any threshold fits them equally, so at a distance ``d`` from the
+midpoint of a gap of width ``w`` the confidence is ``2 d / w``, 1 outside every gap on the path.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from app.domain import N_ACTIONS
+
+MAX_DEPTH = 12
+"""Deeper nodes become leaves (the most frequent action): a bound on the cost per decision."""
+REGROW_EVERY = 10
+"""A decision the tree got right, outside every gap, regrows it only every this many decisions."""
+SLACK = 1
+"""The tree proposes while it has made at most this many more mistakes on the child than the
+linear path with the networks (``docs/learners.md``: 0, 1 and 2 measured)."""
+
+
+class Tree:
+    """A grown tree: parallel lists per node (a leaf has ``feature == -1``)."""
+
+    __slots__ = ("counts", "feature", "high", "left", "low", "right", "threshold")
+
+    def __init__(self) -> None:
+        self.feature: list[int] = []
+        self.threshold: list[float] = []
+        self.low: list[float] = []
+        self.high: list[float] = []
+        self.left: list[int] = []
+        self.right: list[int] = []
+        self.counts: list[np.ndarray] = []
+
+    def _node(self, counts: np.ndarray) -> int:
+        """A new leaf of these action counts (``_grow`` makes it a split); its index."""
+        self.feature.append(-1)
+        self.left.append(-1)
+        self.right.append(-1)
+        for values in (self.threshold, self.low, self.high):
+            values.append(0.0)
+        self.counts.append(counts)
+        return len(self.feature) - 1
+
+    def leaf(self, node: int, x: np.ndarray) -> tuple[int, float, int]:
+        """The leaf of ``x``, its confidence, and the leaf across the least sure split."""
+        confidence, other = 1.0, -1
+        while self.feature[node] >= 0:
+            f, t = self.feature[node], self.threshold[node]
+            near, far = self.left[node], self.right[node]
+            if x[f] > t:
+                near, far = far, near
+            width = self.high[node] - self.low[node]
+            sure = min(1.0, 2.0 * abs(float(x[f]) - t) / width) if width > 0 else 1.0
+            if sure < confidence:
+                confidence, other = sure, far
+            node = near
+        return node, confidence, other
+
+
+def grow(states: np.ndarray, actions: np.ndarray) -> Tree:
+    """The CART tree of ``states`` ``(n, 3)`` labelled ``actions`` ``(n,)``, ``n >= 1``."""
+    x = np.asarray(states, dtype=np.float64).reshape(-1, 3)
+    y = np.eye(N_ACTIONS)[np.asarray(actions, dtype=np.int64)]
+    if len(x) == 0:
+        raise ValueError("a tree needs at least one decision")
+    tree = Tree()
+    _grow(tree, x, y, 0)
+    return tree
+
+
+def _grow(tree: Tree, x: np.ndarray, y: np.ndarray, depth: int) -> int:
+    counts = y.sum(axis=0)
+    node = tree._node(counts)
+    if (counts > 0).sum() < 2 or depth >= MAX_DEPTH:
+        return node
+    split = _best_split(x, y)
+    if split is None:
+        return node  # identical states, different actions: a leaf of the most frequent
+    f, low, high = split
+    t = 0.5 * (low + high)
+    mask = x[:, f] <= t
+    tree.feature[node], tree.threshold[node], tree.low[node], tree.high[node] = f, t, low, high
+    tree.left[node] = _grow(tree, x[mask], y[mask], depth + 1)
+    tree.right[node] = _grow(tree, x[~mask], y[~mask], depth + 1)
+    return node
+
+
+def _best_split(x: np.ndarray, y: np.ndarray) -> tuple[int, float, float] | None:
+    """The split of least Gini impurity: (input, value below, value above), or None.
+
+    Every input at once: ``order`` sorts each column, ``below[f, i]`` counts the actions of the
+    rows left of a split after row ``i`` of column ``f``'s order."""
+    n = len(x)
+    order = np.argsort(x, axis=0, kind="stable")  # (n, inputs)
+    values = np.take_along_axis(x, order, axis=0).T  # (inputs, n)
+    below = np.cumsum(y[order.T], axis=1)[:, :-1]  # (inputs, n - 1, actions)
+    above = y.sum(axis=0) - below
+    n_left = np.arange(1, n, dtype=np.float64)
+    # n * Gini summed over the two sides, less a constant: minimise -(Σ l²/nl + Σ r²/nr).
+    score = -((below * below).sum(axis=2) / n_left + (above * above).sum(axis=2) / (n - n_left))
+    score[values[:, 1:] <= values[:, :-1]] = np.inf  # no split between equal values
+    best: tuple[float, int, int] | None = None
+    for f, i in enumerate(np.argmin(score, axis=1).tolist()):
+        if np.isfinite(score[f, i]) and (best is None or score[f, i] < best[0] - 1e-12):
+            best = (float(score[f, i]), f, i)
+    if best is None:
+        return None
+    _, f, i = best
+    return f, float(values[f, i]), float(values[f, i + 1])
+
+
+def tree_proposal(tree: Tree, x: np.ndarray) -> tuple[list[float], int, float]:
+    """Probabilities, action and confidence at ``x``: the leaf's action; in a gap, the margin
+    ``confidence`` over the action across the least sure split."""
+    node, confidence, other = tree.leaf(0, np.asarray(x, dtype=np.float64).reshape(-1))
+    action = _majority(tree.counts[node])
+    probs = [0.0] * N_ACTIONS
+    if other < 0:
+        probs[action] = 1.0
+        return probs, action, 1.0
+    rival = _majority(tree.counts[tree.leaf(other, np.asarray(x, dtype=np.float64))[0]])
+    probs[action] = 0.5 * (1.0 + confidence)
+    probs[rival] += 0.5 * (1.0 - confidence)
+    return probs, action, confidence
+
+
+def _majority(counts: np.ndarray) -> int:
+    return int(np.argmax(counts))  # the lowest action on a tie
+
+
+def young_tree(learner: Any) -> Tree | None:
+    """The tree of the child's decisions while the learner is new to it (else None).
+
+    Regrown only when the newest decision is one the tree got wrong or left open (in a gap),
+    and every ``REGROW_EVERY`` decisions: otherwise the tree would be much the same, and growing
+    it is most of its cost. Which decisions it was grown on is part of the learner's state
+    (:func:`tree_state`), so a restored learner has the same tree."""
+    n, first, clock = learner.decisions, learner._prior, learner.clock
+    if not 0 < n - first < learner.config.tree_decisions:
+        return None
+    cached = learner._tree_cache  # (first, decisions, clock, grown on, tree) or None
+    if cached is not None and cached[:3] == (first, n, clock):
+        return cached[4]
+    rows = learner._replay_np[first:n]
+    if cached is not None and cached[:3] == (first, n - 1, clock - 1) and (n - first) % REGROW_EVERY:
+        _, action, confidence = tree_proposal(cached[4], rows[-1, :3])
+        if action == int(rows[-1, 3:].argmax()) and confidence >= 1.0:
+            learner._tree_cache = (first, n, clock, cached[3], cached[4])
+            return cached[4]
+    tree = grow(rows[:, :3], rows[:, 3:].argmax(axis=1))
+    learner._tree_cache = (first, n, clock, n, tree)
+    return tree
+
+
+def score_young(learner: Any, x: np.ndarray, wanted: int, other: int) -> None:
+    """Count the tree's mistake and the other side's (``other``: the linear path with the networks,
+    or the networks alone) on the newest decision, each as it would have proposed it.
+
+    Both are counted from the child's first decision (:func:`tree_leads`): the tree's shape suits a
+    rule of thresholds on the inputs, and a rule that is not one (a diagonal boundary) is drawn
+    as a staircase that the linear path draws better; the counts say which this child's is."""
+    young, first, cached = learner._young, learner._prior, learner._tree_cache
+    if young[0] != first:
+        young[:] = [first, 0, 0]
+    tree = cached[4] if cached is not None and cached[0] == first else None
+    young[1] += int((tree_proposal(tree, x)[1] if tree is not None else other) != wanted)
+    young[2] += int(other != wanted)
+
+
+def tree_leads(learner: Any) -> bool:
+    """Whether the tree proposes: it has made no more mistakes on this child than the other side."""
+    first, tree_mistakes, other_mistakes = learner._young
+    return bool(first != learner._prior or tree_mistakes <= other_mistakes + SLACK)
+
+
+def tree_state(learner: Any) -> dict[str, Any] | None:
+    """What :func:`young_tree` last used: at which (first, decisions, clock), grown on how many."""
+    cached, young = learner._tree_cache, {"young": list(learner._young)}
+    if cached is None:
+        return young if any(learner._young) else None
+    first, n, clock, grown, _ = cached
+    return {"first": first, "decisions": n, "clock": clock, "grown": grown, **young}
+
+
+def load_tree_state(learner: Any, state: dict[str, Any] | None) -> None:
+    """Regrow the tree :func:`tree_state` describes from the restored replay (None: no tree)."""
+    learner._tree_cache = None
+    s = state or {}
+    learner._young = [int(v) for v in s.get("young", [0, 0, 0])]
+    first, grown = int(s.get("first", 0)), int(s.get("grown", 0))
+    if first < grown <= learner.decisions:  # else stale (a decision forgotten since): regrown when due
+        rows = learner._replay_np[first:grown]
+        tree = grow(rows[:, :3], rows[:, 3:].argmax(axis=1))
+        learner._tree_cache = (first, int(s["decisions"]), int(s["clock"]), grown, tree)
