@@ -117,8 +117,9 @@ class SparcConfig:
     """The ridge penalty of that logistic model (on every weight, the inputs scaled to ±5)."""
     tree_decisions: int = 300
     """For this many of a child's first decisions (counted as ``linear_decisions``) a
-    classification tree grown on them proposes, ahead of the linear path and the networks
-    (``app/learner/tree.py``; 0: never)."""
+    classification tree grown on them proposes ahead of the linear path and the networks, while
+    it has made at most ``tree.SLACK`` more mistakes on the child than they (``app/learner/tree.py``;
+    0: never)."""
     beta1: float = 0.9
     """Adam's first-moment decay."""
     beta2: float = 0.999

@@ -4,7 +4,9 @@ A supervisor's rule of thresholds splits the inputs along their axes; a classifi
 on a child's first decisions draws such regions from a few dozen of them, corners included, where
 the networks are still far from them and a linear model cuts the corners diagonally. So for the
 first ``SparcConfig.tree_decisions`` decisions of a child (from the start,
-:meth:`~app.learner.sparc.SparcLearner.as_prior` or a detected change) the tree proposes.
+:meth:`~app.learner.sparc.SparcLearner.as_prior` or a detected change) the tree proposes, while
+it leads: it and the rest (the linear path with the networks) are scored on each of the child's
+decisions (:func:`score_young`), and a rule that is not thresholds hands the proposals back.
 
 The tree: CART with the Gini impurity, grown until every leaf holds one action (or its decisions
 cannot be split: identical states, then the most frequent action, the lowest on a tie), each split
