@@ -19,6 +19,7 @@ from app.sessions.coaching import (
     explain,
     policy,
     quality,
+    quality_of,
     robot_agreement,
     scorecard,
     session_scorecard,
@@ -88,7 +89,17 @@ def test_the_scorecard_separates_a_perfect_a_careless_and_a_biased_supervisor() 
     cards = [scorecard(r, HIGH) for r in (perfect, careless, biased)]
     assert cards[0].agreement == 1.0 and all(not steps for steps in cards[0].errors.values())
     assert 0.8 < cards[1].agreement < 0.97  # about one decision in ten is wrong
-    assert cards[1].errors[DecisionQuality.OVERRODE_RIGHT] and cards[1].errors[DecisionQuality.CHOSE_WRONG]
+    # Its errors are where what ran is not the expert's, each of the kind its three actions say
+    # (which kinds occur depends on the learner: a learner that seldom errs leaves few chances to
+    # override a wrong proposal with another wrong action, so no kind but the commonest is required).
+    assert cards[1].errors[DecisionQuality.OVERRODE_RIGHT]
+    for kind, steps in cards[1].errors.items():
+        for s in steps:
+            record = careless[s]
+            expert = expert_action(record.state, HIGH)
+            assert quality_of(record.proposed_action, record.executed_action, expert) is kind
+    missed = [r.step for r in careless if r.executed_action != expert_action(r.state, HIGH)]
+    assert sorted(s for steps in cards[1].errors.values() for s in steps) == missed
     # The biased one is wrong exactly where its threshold and the child's disagree.
     wrong = {s for steps in cards[2].errors.values() for s in steps}
     assert cards[2].agreement < 1.0 and wrong
