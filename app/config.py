@@ -39,6 +39,10 @@ class Settings(BaseSettings):
     """A script's decision (``POST /api/sessions/{id}/decisions`` with a token checked lately, for a
     session in memory) is answered by a bare ASGI layer, not FastAPI's routing (``app/web/fast.py``,
     ``docs/scaling.md``); false: every request goes through FastAPI (the answers are the same)."""
+    freeze_heap: bool = True
+    """``sparc serve`` loads the learners' code at startup and then moves the heap out of the
+    garbage collector's sight (``app/server.py``, ``freeze_heap``): a full collection then walks
+    the live sessions' objects only, not every imported module's (``docs/scaling.md``)."""
 
     # -- people and security (docs/security.md) ----------------------------------------------------
     allowed_hosts: Annotated[tuple[str, ...], NoDecode] = ("127.0.0.1", "localhost", "::1")
