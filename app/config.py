@@ -29,10 +29,12 @@ class Settings(BaseSettings):
     """How long shutdown waits for open connections (event streams never close by themselves)."""
     history_steps: int = Field(default=400, ge=10, le=100_000)
     """How many recent steps a live page's first snapshot carries for its charts."""
-    decision_workers: int = Field(default=8, ge=1, le=256)
+    decision_workers: int = Field(default=2, ge=1, le=256)
     """Threads that run decisions, time-outs and the deferred replay rounds, and reload running
     sessions at start (other requests run in FastAPI's own thread pool; torch and database work
-    never run on the event loop)."""
+    never run on the event loop). A decision holds the GIL most of its time, so more threads only
+    share it: 2 had shorter tails and more throughput than 4 or 8 (``docs/scaling.md``, "How many
+    live workers"); 1 did as well again, but one long job (a long session's reload) holds them all."""
     access_log: bool = False
     """One log line per request (uvicorn's access log); off by default: it costs CPU per decision."""
     fast_decisions: bool = True

@@ -51,7 +51,7 @@ class LiveService:
         *,
         clock: Clock | None = None,
         history_steps: int = 400,
-        workers: int = 8,
+        workers: int = 2,
         shelf: ModelShelf | None = None,
         max_running_per_user: int | None = None,
         max_running: int | None = None,
