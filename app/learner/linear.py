@@ -108,7 +108,7 @@ def follow(learner: Any, net_action: int, net_confidence: float) -> None:
     if since <= c.tree_decisions:  # the tree was in play for this decision
         other = net_action
         if linear is not None and since <= window:
-            other = combine([], net_action, net_confidence, linear)[1]
+            other = combined_action(net_action, net_confidence, linear)
         score_young(learner, newest[:3], wanted, other)
     if since >= window:
         return  # too late for the linear path
@@ -127,12 +127,22 @@ def combine(
     net: list[float], net_action: int, confidence: float, linear: np.ndarray
 ) -> tuple[list[float], int, float]:
     """The more confident of the two where they disagree: probabilities, action, confidence."""
-    action = int(linear.argmax())
-    ranked = np.sort(linear)
-    margin = float(ranked[-1] - ranked[-2])
+    action, margin = _linear_winner(linear)
     if action != net_action and margin > confidence:
         return [float(q) for q in linear], action, min(1.0, margin)
     return net, net_action, confidence
+
+
+def combined_action(net_action: int, confidence: float, linear: np.ndarray) -> int:
+    """:func:`combine`'s action alone (for scoring the rest against the tree)."""
+    action, margin = _linear_winner(linear)
+    return action if action != net_action and margin > confidence else net_action
+
+
+def _linear_winner(linear: np.ndarray) -> tuple[int, float]:
+    """The linear path's action and its margin over the second most probable."""
+    ranked = np.sort(linear)
+    return int(linear.argmax()), float(ranked[-1] - ranked[-2])
 
 
 def _features(states: np.ndarray) -> np.ndarray:

@@ -52,6 +52,22 @@ def proposals(learner, pairs: list[tuple[np.ndarray, int]]) -> list:
     return made
 
 
+def first_interventions(config: dict, *, steps: int = 100, seeds: int = 3, child: str = "low") -> int:
+    """Interventions of ``sparc`` learners of this config over their first ``steps`` steps through
+    the engine, with the supervisor that follows the child, summed over ``seeds`` seeds."""
+    from app.engine import run
+    from app.learner import make_learner
+    from app.sim import ChildEnv
+    from app.supervisor import FollowingSupervisor
+
+    total = 0
+    for seed in range(seeds):
+        env = ChildEnv(child)
+        learner = make_learner("sparc", seed=seed, **config)
+        total += sum(r.intervened for r in run(env, learner, FollowingSupervisor(env), steps, seed))
+    return total
+
+
 def round_trip(learner):
     """The learner's state through ``torch.save`` / ``torch.load`` (what storage will do)."""
     import io

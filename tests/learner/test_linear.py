@@ -7,8 +7,8 @@ import pytest
 import torch
 
 from app.learner import make_learner
-from app.learner.linear import LinearPath, _features, combine
-from tests.learner.conftest import proposals, round_trip, stream, train
+from app.learner.linear import LinearPath, _features, combine, combined_action
+from tests.learner.conftest import first_interventions, proposals, round_trip, stream, train
 
 NO_TREE = {"tree_decisions": 0}  # the linear path proposes from the first decision (test_tree.py: the tree)
 
@@ -48,6 +48,14 @@ def test_where_they_disagree_the_more_confident_proposes() -> None:
     assert combine(net, 0, 0.2, np.array([0.9, 0.05, 0.05])) == (net, 0, 0.2)  # agreeing: the net
 
 
+def test_the_combined_action_is_combine_s() -> None:
+    rng = np.random.default_rng(4)
+    for _ in range(200):
+        linear = rng.dirichlet(np.ones(3))
+        action, confidence = int(rng.integers(3)), float(rng.random())
+        assert combined_action(action, confidence, linear) == combine([], action, confidence, linear)[1]
+
+
 def test_the_networks_learn_exactly_as_without_it() -> None:
     pairs = stream(400, seed=3)
     with_path = make_learner("sparc", seed=4, **NO_TREE)
@@ -59,19 +67,8 @@ def test_the_networks_learn_exactly_as_without_it() -> None:
 
 
 def test_it_cuts_the_interventions_of_the_first_steps_through_the_engine() -> None:
-    from app.engine import run
-    from app.sim import ChildEnv
-    from app.supervisor import FollowingSupervisor
-
-    counts = {}
-    for k in (0, 300):
-        total = 0
-        for seed in range(3):
-            env = ChildEnv("low")
-            learner = make_learner("sparc", seed=seed, linear_decisions=k, **NO_TREE)
-            total += sum(r.intervened for r in run(env, learner, FollowingSupervisor(env), 100, seed))
-        counts[k] = total
-    assert counts[300] < counts[0]
+    with_path = first_interventions({"linear_decisions": 300, **NO_TREE})
+    assert with_path < first_interventions({"linear_decisions": 0, **NO_TREE})
 
 
 @pytest.mark.parametrize("cut", [1, 25, 150])

@@ -7,7 +7,7 @@ import pytest
 
 from app.learner import make_learner
 from app.learner.tree import grow, tree_proposal
-from tests.learner.conftest import proposals, round_trip, rule, stream, train
+from tests.learner.conftest import first_interventions, proposals, round_trip, rule, stream, train
 
 
 def test_the_tree_draws_the_rule_s_regions_corners_included(labelled_set) -> None:
@@ -49,19 +49,7 @@ def test_the_same_decisions_grow_the_same_tree() -> None:
 
 
 def test_it_cuts_the_interventions_of_the_first_steps_through_the_engine() -> None:
-    from app.engine import run
-    from app.sim import ChildEnv
-    from app.supervisor import FollowingSupervisor
-
-    counts = {}
-    for k in (0, 300):
-        total = 0
-        for seed in range(3):
-            env = ChildEnv("low")
-            learner = make_learner("sparc", seed=seed, tree_decisions=k)
-            total += sum(r.intervened for r in run(env, learner, FollowingSupervisor(env), 100, seed))
-        counts[k] = total
-    assert counts[300] < counts[0]
+    assert first_interventions({"tree_decisions": 300}) < first_interventions({"tree_decisions": 0})
 
 
 @pytest.mark.parametrize("cut", [1, 25, 150])
