@@ -24,7 +24,7 @@ from typing import Any
 import numpy as np
 
 from app.domain import N_ACTIONS
-from app.learner.tree import score_young, tree_leads, tree_proposal, young_tree
+from app.learner.tree import score_young, tree_leads, tree_proposal, tree_window, young_tree
 
 N_FEATURES = 4  # three inputs and a constant
 _DIAGONAL = np.arange(N_ACTIONS)
@@ -96,16 +96,16 @@ def propose(
 def follow(learner: Any, net_action: int, net_confidence: float) -> None:
     """After a new decision: score the young tree against the rest on it (``tree.score_young``),
     then refit the linear path, while it proposes. ``net_*``: the networks' proposal for it."""
-    n, first, path, c = learner.decisions, learner._prior, learner._linear, learner.config
+    n, first, path = learner.decisions, learner._prior, learner._linear
     since = n - first
-    window = _window(learner)
-    if since <= 0 or (since > c.tree_decisions and since >= window):
+    window, young = _window(learner), tree_window(learner)
+    if since <= 0 or (since > young and since >= window):
         return
     rows = learner._replay_np[first:n]
     newest = rows[-1]
     wanted = int(newest[3:].argmax())
     linear = path.probabilities(newest[:3]) if path.start == first else None
-    if since <= c.tree_decisions:  # the tree was in play for this decision
+    if since <= young:  # the tree was in play for this decision
         other = net_action
         if linear is not None and since <= window:
             other = combined_action(net_action, net_confidence, linear)

@@ -119,7 +119,18 @@ class SparcConfig:
     """For this many of a child's first decisions (counted as ``linear_decisions``) a
     classification tree grown on them proposes ahead of the linear path and the networks, while
     it has made at most ``tree.SLACK`` more mistakes on the child than they (``app/learner/tree.py``;
-    0: never)."""
+    0: never, also after a change)."""
+    change_tree_decisions: int = 500
+    """``tree_decisions`` after a detected change: the networks, shrunk and retrained on the new
+    decisions, hand over to the tree's rule at 300 decisions at a cost (``docs/learners.md``)."""
+    change_tree_keep: int = 0
+    """After a detected change a second tree, grown on the new decisions and on up to this many
+    of the decisions before the change that none of them contradicts, competes with the tree of
+    the new decisions alone: the one with fewer mistakes since the change proposes (0: no such
+    tree; measured in ``docs/learners.md``, not the default)."""
+    change_tree_radius: float = 0.1
+    """An old decision is contradicted by a new one of another action within this distance on
+    every input (raw inputs), for ``change_tree_keep``."""
     beta1: float = 0.9
     """Adam's first-moment decay."""
     beta2: float = 0.999
@@ -139,6 +150,8 @@ class SparcConfig:
             "change_confident_surprises",
             "linear_decisions",
             "tree_decisions",
+            "change_tree_decisions",
+            "change_tree_keep",
             "change_linear_decisions",
         ):
             _check(name, getattr(self, name), int, lambda v: v >= 0, "a non-negative integer")
@@ -146,7 +159,8 @@ class SparcConfig:
         _check("change_confident", self.change_confident, float, lambda v: 0 <= v <= 1, "a number in [0, 1]")
         _check("change_settled", self.change_settled, float, lambda v: 0 <= v <= 1, "a number in [0, 1]")
         _check("change_strength", self.change_strength, float, lambda v: v >= 0, "a non-negative number")
-        _check("supersede_radius", self.supersede_radius, float, lambda v: v >= 0, "a non-negative number")
+        for name in ("change_tree_radius", "supersede_radius"):
+            _check(name, getattr(self, name), float, lambda v: v >= 0, "a non-negative number")
         _check("change_inputs", self.change_inputs, int, lambda v: v > 0, "a positive integer")
         _check("change_shrink", self.change_shrink, float, lambda v: 0 < v <= 1, "a number in (0, 1]")
         for name in ("learning_rate", "init_scale", "eps", "std_floor", "linear_ridge"):

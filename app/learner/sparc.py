@@ -121,8 +121,7 @@ class SparcLearner:
         self._prior_strength = 0.0
         self._only_new = False
         self._linear = LinearPath(c.linear_ridge)
-        self._tree_cache: Any = None  # the young tree and when it was grown (tree.py)
-        self._young = [0, 0, 0]  # for which first decision: the tree's and the other side's mistakes
+        load_tree_state(self, None)  # no young tree yet, no mistakes scored (tree.py)
 
     # -- propose ----------------------------------------------------------------------------
 

@@ -3,10 +3,12 @@
 A supervisor's rule of thresholds splits the inputs along their axes; a classification tree grown
 on a child's first decisions draws such regions from a few dozen of them, corners included, where
 the networks are still far from them and a linear model cuts the corners diagonally. So for the
-first ``SparcConfig.tree_decisions`` decisions of a child (from the start,
-:meth:`~app.learner.sparc.SparcLearner.as_prior` or a detected change) the tree proposes, while
-it leads: it and the rest (the linear path with the networks) are scored on each of the child's
-decisions (:func:`score_young`), and a rule that is not thresholds hands the proposals back.
+first ``SparcConfig.tree_decisions`` decisions of a child (from the start or
+:meth:`~app.learner.sparc.SparcLearner.as_prior`; ``change_tree_decisions`` from a detected
+change) the tree proposes, while it leads: it and the rest (the linear path with the networks)
+are scored on each of the child's decisions (:func:`score_young`), and a rule that is not
+thresholds hands the proposals back. With ``change_tree_keep`` (off by default) a second tree
+after a change also grows on the old decisions the new ones do not contradict (:func:`grow_young`).
 
 The tree: CART with the Gini impurity, grown until every leaf holds one action (or its decisions
 cannot be split: identical states, then the most frequent action, the lowest on a tie), each split
@@ -149,67 +151,122 @@ def _majority(counts: np.ndarray) -> int:
     return int(np.argmax(counts))  # the lowest action on a tie
 
 
+def tree_window(learner: Any) -> int:
+    """For how many of a child's first decisions the tree is in play (after a detected change:
+    ``change_tree_decisions``; ``tree_decisions = 0``: never)."""
+    c = learner.config
+    return c.change_tree_decisions if learner.changes and c.tree_decisions else c.tree_decisions
+
+
 def young_tree(learner: Any) -> Tree | None:
-    """The tree of the child's decisions while the learner is new to it (else None).
+    """The tree of the child's decisions while the learner is new to it (else None); after a
+    detected change with ``change_tree_keep``, the kept tree instead while it leads (:func:`kept_leads`).
 
     Regrown only when the newest decision is one the tree got wrong or left open (in a gap),
     and every ``REGROW_EVERY`` decisions: otherwise the tree would be much the same, and growing
     it is most of its cost. Which decisions it was grown on is part of the learner's state
     (:func:`tree_state`), so a restored learner has the same tree."""
-    n, first, clock = learner.decisions, learner._prior, learner.clock
-    if not 0 < n - first < learner.config.tree_decisions:
+    if not 0 < learner.decisions - learner._prior < tree_window(learner):
         return None
-    cached = learner._tree_cache  # (first, decisions, clock, grown on, tree) or None
+    tree = _regrown(learner, "_tree_cache", keep=False)
+    if not keeps_old(learner):
+        return tree
+    kept = _regrown(learner, "_kept_cache", keep=True)
+    return kept if kept_leads(learner) else tree
+
+
+def _regrown(learner: Any, cache: str, *, keep: bool) -> Tree:
+    """The tree of ``learner.<cache>``: (first, decisions, clock, grown on, tree), regrown when due."""
+    n, first, clock = learner.decisions, learner._prior, learner.clock
+    cached = getattr(learner, cache)
     if cached is not None and cached[:3] == (first, n, clock):
         return cached[4]
-    rows = learner._replay_np[first:n]
+    newest = learner._replay_np[n - 1]
     if cached is not None and cached[:3] == (first, n - 1, clock - 1) and (n - first) % REGROW_EVERY:
-        _, action, confidence = tree_proposal(cached[4], rows[-1, :3])
-        if action == int(rows[-1, 3:].argmax()) and confidence >= 1.0:
-            learner._tree_cache = (first, n, clock, cached[3], cached[4])
+        _, action, confidence = tree_proposal(cached[4], newest[:3])
+        if action == int(newest[3:].argmax()) and confidence >= 1.0:
+            setattr(learner, cache, (first, n, clock, cached[3], cached[4]))
             return cached[4]
-    tree = grow(rows[:, :3], rows[:, 3:].argmax(axis=1))
-    learner._tree_cache = (first, n, clock, n, tree)
-    return tree
+    setattr(learner, cache, (first, n, clock, n, grow_young(learner, first, n, keep=keep)))
+    return getattr(learner, cache)[4]
+
+
+def keeps_old(learner: Any) -> bool:
+    """Whether a kept tree (the new decisions and the old ones they do not contradict) competes."""
+    return bool(learner.changes and learner.config.change_tree_keep and learner._prior)
+
+
+def grow_young(learner: Any, first: int, n: int, *, keep: bool = False) -> Tree:
+    """The tree of the child's decisions ``first:n``; ``keep``: also of up to ``change_tree_keep``
+    decisions before them that none of them contradicts (one of another action within
+    ``change_tree_radius`` on every input)."""
+    rows, c = learner._replay_np[first:n], learner.config
+    if keep:
+        old = learner._replay_np[max(0, first - c.change_tree_keep) : first]
+        near = np.abs(old[:, None, :3] - rows[None, :, :3]).max(axis=2) < c.change_tree_radius
+        other = old[:, 3:].argmax(axis=1)[:, None] != rows[:, 3:].argmax(axis=1)[None, :]
+        rows = np.concatenate([old[~(near & other).any(axis=1)], rows])
+    return grow(rows[:, :3], rows[:, 3:].argmax(axis=1))
 
 
 def score_young(learner: Any, x: np.ndarray, wanted: int, other: int) -> None:
     """Count the tree's mistake and the other side's (``other``: the linear path with the networks,
-    or the networks alone) on the newest decision, each as it would have proposed it.
+    or the networks alone) on the newest decision, each as it would have proposed it; with a kept
+    tree also its mistake and the new decisions' tree's, which :func:`kept_leads` compares.
 
     Both are counted from the child's first decision (:func:`tree_leads`): the tree's shape suits a
     rule of thresholds on the inputs, and a rule that is not one (a diagonal boundary) is drawn
     as a staircase that the linear path draws better; the counts say which this child's is."""
-    young, first, cached = learner._young, learner._prior, learner._tree_cache
+    young, first = learner._young, learner._prior
     if young[0] != first:
-        young[:] = [first, 0, 0]
-    tree = cached[4] if cached is not None and cached[0] == first else None
-    young[1] += int((tree_proposal(tree, x)[1] if tree is not None else other) != wanted)
+        young[:] = [first, 0, 0, 0, 0]
+    tree, kept = _of(learner._tree_cache, first), None
+    if keeps_old(learner):
+        kept = _of(learner._kept_cache, first)
+    chosen = kept if kept is not None and kept_leads(learner) else tree
+    young[1] += int((tree_proposal(chosen, x)[1] if chosen is not None else other) != wanted)
     young[2] += int(other != wanted)
+    if kept is not None:
+        young[3] += int(tree_proposal(kept, x)[1] != wanted)
+        young[4] += int((tree_proposal(tree, x)[1] if tree is not None else other) != wanted)
+
+
+def _of(cached: Any, first: int) -> Tree | None:
+    return cached[4] if cached is not None and cached[0] == first else None
+
+
+def kept_leads(learner: Any) -> bool:
+    """Whether the kept tree proposes: it has made no more mistakes since the change than the tree
+    of the new decisions alone."""
+    return bool(learner._young[3] <= learner._young[4])
 
 
 def tree_leads(learner: Any) -> bool:
     """Whether the tree proposes: it has made no more mistakes on this child than the other side."""
-    first, tree_mistakes, other_mistakes = learner._young
+    first, tree_mistakes, other_mistakes = learner._young[:3]
     return bool(first != learner._prior or tree_mistakes <= other_mistakes + SLACK)
 
 
 def tree_state(learner: Any) -> dict[str, Any] | None:
-    """What :func:`young_tree` last used: at which (first, decisions, clock), grown on how many."""
-    cached, young = learner._tree_cache, {"young": list(learner._young)}
+    """What :func:`young_tree` last used: at which (first, decisions, clock), grown on how many
+    (the kept tree: ``kept``, the same but for how many)."""
+    cached, kept, young = learner._tree_cache, learner._kept_cache, {"young": list(learner._young)}
     if cached is None:
         return young if any(learner._young) else None
     first, n, clock, grown, _ = cached
-    return {"first": first, "decisions": n, "clock": clock, "grown": grown, **young}
+    extra = {} if kept is None else {"kept": list(kept[:4])}
+    return {"first": first, "decisions": n, "clock": clock, "grown": grown, **young, **extra}
 
 
 def load_tree_state(learner: Any, state: dict[str, Any] | None) -> None:
-    """Regrow the tree :func:`tree_state` describes from the restored replay (None: no tree)."""
-    learner._tree_cache = None
+    """Regrow the trees :func:`tree_state` describes from the restored replay (None: no tree)."""
+    learner._tree_cache = learner._kept_cache = None
     s = state or {}
-    learner._young = [int(v) for v in s.get("young", [0, 0, 0])]
+    learner._young = ([int(v) for v in s.get("young", [])] + [0] * 5)[:5]
     first, grown = int(s.get("first", 0)), int(s.get("grown", 0))
     if first < grown <= learner.decisions:  # else stale (a decision forgotten since): regrown when due
-        rows = learner._replay_np[first:grown]
-        tree = grow(rows[:, :3], rows[:, 3:].argmax(axis=1))
+        tree = grow_young(learner, first, grown)
         learner._tree_cache = (first, int(s["decisions"]), int(s["clock"]), grown, tree)
+    kept = [int(v) for v in s.get("kept", [])]
+    if kept and kept[0] < kept[3] <= learner.decisions:
+        learner._kept_cache = (*kept, grow_young(learner, kept[0], kept[3], keep=True))

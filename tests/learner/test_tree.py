@@ -104,7 +104,7 @@ def diagonal(obs: np.ndarray) -> int:
 def test_on_a_rule_of_thresholds_the_tree_keeps_proposing() -> None:
     learner = make_learner("sparc", seed=3)
     made = proposals(learner, stream(150, seed=12))
-    first, tree_mistakes, other_mistakes = learner.state_dict()["tree"]["young"]
+    first, tree_mistakes, other_mistakes = learner.state_dict()["tree"]["young"][:3]
     assert first == 0 and tree_mistakes < other_mistakes
     obs = stream(1, seed=40)[0][0]
     assert learner.propose(obs).scores == make_learner_tree_scores(learner, obs)
@@ -128,7 +128,7 @@ def test_on_a_diagonal_rule_the_linear_path_takes_over_from_the_tree() -> None:
     pairs = [(s, diagonal(s)) for s in rng.random((200, 3), dtype=np.float32)]
     learner = make_learner("sparc", seed=3)
     proposals(learner, pairs[:150])
-    _, tree_mistakes, other_mistakes = learner.state_dict()["tree"]["young"]
+    _, tree_mistakes, other_mistakes = learner.state_dict()["tree"]["young"][:3]
     assert tree_mistakes > other_mistakes + 1
     # Not leading, the tree leaves the proposals to the rest: those of a learner without it.
     without = make_learner("sparc", seed=3, tree_decisions=0)
