@@ -121,8 +121,8 @@ class SparcConfig:
     it has made at most ``tree.SLACK`` more mistakes on the child than they (``app/learner/tree.py``;
     0: never, also after a change)."""
     change_tree_decisions: int = 500
-    """``tree_decisions`` after a detected change: the networks, shrunk and retrained on the new
-    decisions, hand over to the tree's rule at 300 decisions at a cost (``docs/learners.md``)."""
+    """``tree_decisions`` after a detected change: the tree's hand-over to the networks at 300
+    decisions cost 3–3.6 interventions in the 200 after it (``docs/learners.md``, fourth round)."""
     change_tree_keep: int = 0
     """After a detected change a second tree, grown on the new decisions and on up to this many
     of the decisions before the change that none of them contradicts, competes with the tree of
