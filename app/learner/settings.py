@@ -123,11 +123,11 @@ class SparcConfig:
     change_tree_decisions: int = 500
     """``tree_decisions`` after a detected change: the tree's hand-over to the networks at 300
     decisions cost 3–3.6 interventions in the 200 after it (``docs/learners.md``, fourth round)."""
-    change_tree_keep: int = 0
+    change_tree_keep: int = 500
     """After a detected change a second tree, grown on the new decisions and on up to this many
     of the decisions before the change that none of them contradicts, competes with the tree of
-    the new decisions alone: the one with fewer mistakes since the change proposes (0: no such
-    tree; measured in ``docs/learners.md``, not the default)."""
+    the new decisions alone: it proposes while it has made fewer mistakes since the change (0: no
+    such tree; ``docs/learners.md``, the fourth round)."""
     change_tree_radius: float = 0.1
     """An old decision is contradicted by a new one of another action within this distance on
     every input (raw inputs), for ``change_tree_keep``."""

@@ -7,8 +7,9 @@ first ``SparcConfig.tree_decisions`` decisions of a child (from the start or
 :meth:`~app.learner.sparc.SparcLearner.as_prior`; ``change_tree_decisions`` from a detected
 change) the tree proposes, while it leads: it and the rest (the linear path with the networks)
 are scored on each of the child's decisions (:func:`score_young`), and a rule that is not
-thresholds hands the proposals back. With ``change_tree_keep`` (off by default) a second tree
-after a change also grows on the old decisions the new ones do not contradict (:func:`grow_young`).
+thresholds hands the proposals back. After a change a second tree (``change_tree_keep``) also
+grows on the old decisions the new ones do not contradict (:func:`grow_young`), and proposes
+instead while it has made fewer mistakes since the change (:func:`kept_leads`).
 
 The tree: CART with the Gini impurity, grown until every leaf holds one action (or its decisions
 cannot be split: identical states, then the most frequent action, the lowest on a tie), each split
@@ -236,9 +237,9 @@ def _of(cached: Any, first: int) -> Tree | None:
 
 
 def kept_leads(learner: Any) -> bool:
-    """Whether the kept tree proposes: it has made no more mistakes since the change than the tree
-    of the new decisions alone."""
-    return bool(learner._young[3] <= learner._young[4])
+    """Whether the kept tree proposes: it has made fewer mistakes since the change than the tree of
+    the new decisions alone (on a tie the new decisions' tree: ``docs/learners.md``)."""
+    return bool(learner._young[3] < learner._young[4])
 
 
 def tree_leads(learner: Any) -> bool:

@@ -66,7 +66,15 @@ def test_the_kept_tree_and_the_new_one_are_scored_after_the_change_only() -> Non
     proposals(learner, pairs[390:])
     first, _, _, kept_mistakes, new_mistakes = learner.state_dict()["tree"]["young"]
     assert first == learner.prior_decisions and kept_mistakes + new_mistakes > 0
-    assert kept_leads(learner) is (kept_mistakes <= new_mistakes)
+    assert kept_leads(learner) is (kept_mistakes < new_mistakes)
+
+
+def test_without_change_tree_keep_only_the_new_decisions_tree_is_grown() -> None:
+    learner = make_learner("sparc", seed=5, change_tree_keep=0)
+    proposals(learner, changed_stream(460))
+    assert learner.changes == 1 and not keeps_old(learner)
+    saved = learner.state_dict()["tree"]
+    assert "kept" not in saved and saved["young"][3:] == [0, 0]
 
 
 @pytest.mark.parametrize("cut", [430, 600, 880])
