@@ -193,21 +193,37 @@ def _regrown(learner: Any, cache: str, *, keep: bool) -> Tree:
 
 
 def keeps_old(learner: Any) -> bool:
-    """Whether a kept tree (the new decisions and the old ones they do not contradict) competes."""
-    return bool(learner.changes and learner.config.change_tree_keep and learner._prior)
+    """Whether a kept tree (the new decisions and the old ones they do not contradict) competes:
+    after a detected change, whose prior decisions have strength 0 (``as_prior``'s have not: a
+    retrained learner's earlier children differ more, and its retraining may count changes)."""
+    c = learner.config
+    return bool(learner.changes and c.change_tree_keep and learner._prior and learner._prior_strength == 0.0)
 
 
 def grow_young(learner: Any, first: int, n: int, *, keep: bool = False) -> Tree:
     """The tree of the child's decisions ``first:n``; ``keep``: also of up to ``change_tree_keep``
     decisions before them that none of them contradicts (one of another action within
     ``change_tree_radius`` on every input)."""
-    rows, c = learner._replay_np[first:n], learner.config
+    rows = learner._replay_np[first:n]
     if keep:
-        old = learner._replay_np[max(0, first - c.change_tree_keep) : first]
-        near = np.abs(old[:, None, :3] - rows[None, :, :3]).max(axis=2) < c.change_tree_radius
-        other = old[:, 3:].argmax(axis=1)[:, None] != rows[:, 3:].argmax(axis=1)[None, :]
-        rows = np.concatenate([old[~(near & other).any(axis=1)], rows])
+        old = learner._replay_np[max(0, first - learner.config.change_tree_keep) : first]
+        rows = np.concatenate([old[~_contradicted(learner, old, first, n)], rows])
     return grow(rows[:, :3], rows[:, 3:].argmax(axis=1))
+
+
+def _contradicted(learner: Any, old: np.ndarray, first: int, n: int) -> np.ndarray:
+    """Which ``old`` decisions one of ``first:n`` contradicts. A contradicted one stays so as
+    decisions are added, so only those not yet checked are compared (``_kept_mask``, a cache of
+    the same result; afresh after a forgotten decision: ``clock - decisions`` moved)."""
+    key, cached = (first, learner.clock - learner.decisions), learner._kept_mask
+    start, mask = first, np.zeros(len(old), dtype=bool)
+    if cached is not None and cached[:2] == key and cached[2] <= n and len(cached[3]) == len(old):
+        start, mask = cached[2], cached[3].copy()
+    new = learner._replay_np[start:n]
+    near = np.abs(old[:, None, :3] - new[None, :, :3]).max(axis=2) < learner.config.change_tree_radius
+    mask |= (near & (old[:, 3:].argmax(axis=1)[:, None] != new[:, 3:].argmax(axis=1)[None, :])).any(axis=1)
+    learner._kept_mask = (*key, n, mask)
+    return mask
 
 
 def score_young(learner: Any, x: np.ndarray, wanted: int, other: int) -> None:
@@ -255,13 +271,13 @@ def tree_state(learner: Any) -> dict[str, Any] | None:
     if cached is None:
         return young if any(learner._young) else None
     first, n, clock, grown, _ = cached
-    extra = {} if kept is None else {"kept": list(kept[:4])}
+    extra = {"kept": list(kept[:4])} if kept is not None and keeps_old(learner) else {}
     return {"first": first, "decisions": n, "clock": clock, "grown": grown, **young, **extra}
 
 
 def load_tree_state(learner: Any, state: dict[str, Any] | None) -> None:
     """Regrow the trees :func:`tree_state` describes from the restored replay (None: no tree)."""
-    learner._tree_cache = learner._kept_cache = None
+    learner._tree_cache = learner._kept_cache = learner._kept_mask = None
     s = state or {}
     learner._young = ([int(v) for v in s.get("young", [])] + [0] * 5)[:5]
     first, grown = int(s.get("first", 0)), int(s.get("grown", 0))

@@ -69,6 +69,32 @@ def test_the_kept_tree_and_the_new_one_are_scored_after_the_change_only() -> Non
     assert kept_leads(learner) is (kept_mistakes < new_mistakes)
 
 
+def test_the_contradicted_decisions_checked_as_they_come_are_those_of_a_fresh_check() -> None:
+    learner = make_learner("sparc", seed=5)
+    assert isinstance(learner, SparcLearner)
+    pairs = changed_stream(560)
+    proposals(learner, pairs[:520])
+    assert learner.forget(*pairs[515])  # a decision since the change leaves: checked afresh
+    proposals(learner, pairs[520:])
+    first, n = learner.prior_decisions, learner.decisions
+    young_tree(learner)
+    cached = grow_young(learner, first, n, keep=True)
+    learner._kept_mask = None  # type: ignore[attr-defined]
+    fresh = grow_young(learner, first, n, keep=True)
+    assert cached.feature == fresh.feature and cached.threshold == fresh.threshold
+    assert [c.tolist() for c in cached.counts] == [c.tolist() for c in fresh.counts]
+
+
+def test_after_as_prior_no_kept_tree_even_if_retraining_counted_changes() -> None:
+    learner = make_learner("sparc", seed=5)
+    assert isinstance(learner, SparcLearner)
+    proposals(learner, changed_stream(460))
+    assert learner.changes == 1
+    learner.as_prior()
+    proposals(learner, changed_stream(40))
+    assert not keeps_old(learner) and "kept" not in learner.state_dict()["tree"]
+
+
 def test_without_change_tree_keep_only_the_new_decisions_tree_is_grown() -> None:
     learner = make_learner("sparc", seed=5, change_tree_keep=0)
     proposals(learner, changed_stream(460))
