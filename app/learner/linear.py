@@ -24,7 +24,7 @@ from typing import Any
 import numpy as np
 
 from app.domain import N_ACTIONS
-from app.learner.tree import score_young, tree_leads, tree_proposal, young_tree
+from app.learner.tree import score_young, tree_leads, tree_proposal, tree_window, young_tree
 
 N_FEATURES = 4  # three inputs and a constant
 _DIAGONAL = np.arange(N_ACTIONS)
@@ -96,19 +96,19 @@ def propose(
 def follow(learner: Any, net_action: int, net_confidence: float) -> None:
     """After a new decision: score the young tree against the rest on it (``tree.score_young``),
     then refit the linear path, while it proposes. ``net_*``: the networks' proposal for it."""
-    n, first, path, c = learner.decisions, learner._prior, learner._linear, learner.config
+    n, first, path = learner.decisions, learner._prior, learner._linear
     since = n - first
-    window = _window(learner)
-    if since <= 0 or (since > c.tree_decisions and since >= window):
+    window, young = _window(learner), tree_window(learner)
+    if since <= 0 or (since > young and since >= window):
         return
     rows = learner._replay_np[first:n]
     newest = rows[-1]
     wanted = int(newest[3:].argmax())
     linear = path.probabilities(newest[:3]) if path.start == first else None
-    if since <= c.tree_decisions:  # the tree was in play for this decision
+    if since <= young:  # the tree was in play for this decision
         other = net_action
         if linear is not None and since <= window:
-            other = combine([], net_action, net_confidence, linear)[1]
+            other = combined_action(net_action, net_confidence, linear)
         score_young(learner, newest[:3], wanted, other)
     if since >= window:
         return  # too late for the linear path
@@ -127,12 +127,22 @@ def combine(
     net: list[float], net_action: int, confidence: float, linear: np.ndarray
 ) -> tuple[list[float], int, float]:
     """The more confident of the two where they disagree: probabilities, action, confidence."""
-    action = int(linear.argmax())
-    ranked = np.sort(linear)
-    margin = float(ranked[-1] - ranked[-2])
+    action, margin = _linear_winner(linear)
     if action != net_action and margin > confidence:
         return [float(q) for q in linear], action, min(1.0, margin)
     return net, net_action, confidence
+
+
+def combined_action(net_action: int, confidence: float, linear: np.ndarray) -> int:
+    """:func:`combine`'s action alone (for scoring the rest against the tree)."""
+    action, margin = _linear_winner(linear)
+    return action if action != net_action and margin > confidence else net_action
+
+
+def _linear_winner(linear: np.ndarray) -> tuple[int, float]:
+    """The linear path's action and its margin over the second most probable."""
+    ranked = np.sort(linear)
+    return int(linear.argmax()), float(ranked[-1] - ranked[-2])
 
 
 def _features(states: np.ndarray) -> np.ndarray:

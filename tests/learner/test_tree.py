@@ -7,7 +7,7 @@ import pytest
 
 from app.learner import make_learner
 from app.learner.tree import grow, tree_proposal
-from tests.learner.conftest import proposals, round_trip, rule, stream, train
+from tests.learner.conftest import first_interventions, proposals, round_trip, rule, stream, train
 
 
 def test_the_tree_draws_the_rule_s_regions_corners_included(labelled_set) -> None:
@@ -49,19 +49,7 @@ def test_the_same_decisions_grow_the_same_tree() -> None:
 
 
 def test_it_cuts_the_interventions_of_the_first_steps_through_the_engine() -> None:
-    from app.engine import run
-    from app.sim import ChildEnv
-    from app.supervisor import FollowingSupervisor
-
-    counts = {}
-    for k in (0, 300):
-        total = 0
-        for seed in range(3):
-            env = ChildEnv("low")
-            learner = make_learner("sparc", seed=seed, tree_decisions=k)
-            total += sum(r.intervened for r in run(env, learner, FollowingSupervisor(env), 100, seed))
-        counts[k] = total
-    assert counts[300] < counts[0]
+    assert first_interventions({"tree_decisions": 300}) < first_interventions({"tree_decisions": 0})
 
 
 @pytest.mark.parametrize("cut", [1, 25, 150])
@@ -116,7 +104,7 @@ def diagonal(obs: np.ndarray) -> int:
 def test_on_a_rule_of_thresholds_the_tree_keeps_proposing() -> None:
     learner = make_learner("sparc", seed=3)
     made = proposals(learner, stream(150, seed=12))
-    first, tree_mistakes, other_mistakes = learner.state_dict()["tree"]["young"]
+    first, tree_mistakes, other_mistakes = learner.state_dict()["tree"]["young"][:3]
     assert first == 0 and tree_mistakes < other_mistakes
     obs = stream(1, seed=40)[0][0]
     assert learner.propose(obs).scores == make_learner_tree_scores(learner, obs)
@@ -140,7 +128,7 @@ def test_on_a_diagonal_rule_the_linear_path_takes_over_from_the_tree() -> None:
     pairs = [(s, diagonal(s)) for s in rng.random((200, 3), dtype=np.float32)]
     learner = make_learner("sparc", seed=3)
     proposals(learner, pairs[:150])
-    _, tree_mistakes, other_mistakes = learner.state_dict()["tree"]["young"]
+    _, tree_mistakes, other_mistakes = learner.state_dict()["tree"]["young"][:3]
     assert tree_mistakes > other_mistakes + 1
     # Not leading, the tree leaves the proposals to the rest: those of a learner without it.
     without = make_learner("sparc", seed=3, tree_decisions=0)
