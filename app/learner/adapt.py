@@ -55,9 +55,15 @@ def watch_for_change(learner: Any, confidence: float) -> None:
     learner.changes += 1
 
 
-def restart_watch(learner: Any) -> None:
-    """Watch afresh from now: after a change, or :meth:`as_prior` (a new child surprises anyway)."""
+def restart_watch(learner: Any, *, new_child: bool = False) -> None:
+    """Watch afresh from now: after a change, or :meth:`as_prior` (a new child surprises anyway).
+
+    For a new child (``as_prior``) the count of changes starts again: a change the retraining on
+    shuffled earlier children happened to detect is not one of the new child's, and the count is
+    what the boost, the linear path's and the tree's windows read as "after a detected change"."""
     learner._last_change, learner._surprise_clocks, learner._confident_clocks = learner.clock, [], []
+    if new_child:
+        learner.changes = 0
 
 
 def schedule(learner: Any, surprised: bool, due: bool) -> tuple[int, int]:

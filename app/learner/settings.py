@@ -86,7 +86,8 @@ class SparcConfig:
     """A change is detected only after a settled spell: over the ``change_gap`` decisions before
     the window, at most ``change_settled`` of them surprised the learner (and at least this many
     decisions after the start, the last change or :meth:`as_prior`: a new child surprises anyway).
-    Retraining on the shuffled decisions of several children never settles, so it never fires."""
+    Retraining on the shuffled decisions of several children seldom settles, so it seldom fires
+    there, and :meth:`as_prior` starts the count of changes again for the new child."""
     change_settled: float = 0.06
     """The largest share of surprises in the settled spell before a change."""
     change_strength: float = 0.0

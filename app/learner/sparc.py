@@ -197,7 +197,7 @@ class SparcLearner:
         """
         s = settings or PriorSettings()
         mark_prior(self, self.decisions, s)
-        restart_watch(self)  # a new child surprises anyway
+        restart_watch(self, new_child=True)  # a new child surprises anyway; none of its changes seen
         self._cache = None
 
     # -- forgetting (docs/supervision.md) -----------------------------------------------------

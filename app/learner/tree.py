@@ -195,7 +195,7 @@ def _regrown(learner: Any, cache: str, *, keep: bool) -> Tree:
 def keeps_old(learner: Any) -> bool:
     """Whether a kept tree (the new decisions and the old ones they do not contradict) competes:
     after a detected change, whose prior decisions have strength 0 (``as_prior``'s have not: a
-    retrained learner's earlier children differ more, and its retraining may count changes)."""
+    retrained learner's earlier children differ more)."""
     c = learner.config
     return bool(learner.changes and c.change_tree_keep and learner._prior and learner._prior_strength == 0.0)
 

@@ -132,3 +132,21 @@ def test_supersede_drops_only_nearby_prior_decisions_of_another_action():
 def test_bad_change_knobs_are_refused(field: str, value: object):
     with pytest.raises(ValueError, match=field):
         make_learner("sparc", **{field: value})
+
+
+def test_as_prior_starts_the_count_of_changes_again_for_the_new_child():
+    from app.learner.adapt import schedule
+    from app.learner.linear import _window
+    from app.learner.tree import tree_window
+
+    learner = make_learner("sparc", seed=0)
+    assert isinstance(learner, SparcLearner)
+    supervised(learner, 700, ProfileChange(400, get_profile("high")))
+    assert learner.changes == 1 and tree_window(learner) == learner.config.change_tree_decisions
+    learner.as_prior()
+    c = learner.config
+    assert learner.changes == 0
+    # The new child is not treated as after a change: no boost, the usual windows.
+    assert schedule(learner, True, False) == (c.surprise_updates, 0)
+    assert tree_window(learner) == c.tree_decisions and _window(learner) == c.linear_decisions
+    assert learner.state_dict()["change"]["count"] == 0
