@@ -34,7 +34,8 @@ class Settings(BaseSettings):
     sessions at start (other requests run in FastAPI's own thread pool; torch and database work
     never run on the event loop). A decision holds the GIL most of its time, so more threads only
     share it: 2 had shorter tails and more throughput than 4 or 8 (``docs/scaling.md``, "How many
-    live workers"); 1 did as well again, but one long job (a long session's reload) holds them all."""
+    live workers"); 1 did as well again here, but there a decision waiting for its commit's fsync holds
+    the next one (on a slow disk, at most one decision per fsync: no group commits)."""
     access_log: bool = False
     """One log line per request (uvicorn's access log); off by default: it costs CPU per decision."""
     fast_decisions: bool = True
