@@ -132,10 +132,12 @@ class GuardIn(BaseModel):
 
     model_config = ConfigDict(extra="forbid", from_attributes=True)
 
-    window: Annotated[int, Field(ge=1, le=1000)] = _GUARD.window
-    pause_after_timeouts: Annotated[int, Field(ge=0, le=1000)] = _GUARD.pause_after_timeouts
-    rubber_stamp_ms: Annotated[float, Field(ge=0, le=10_000, allow_inf_nan=False)] = _GUARD.rubber_stamp_ms
-    rubber_stamp_streak: Annotated[int, Field(ge=0, le=1000)] = _GUARD.rubber_stamp_streak
+    window: Annotated[int, Strict(), Field(ge=1, le=1000)] = _GUARD.window
+    pause_after_timeouts: Annotated[int, Strict(), Field(ge=0, le=1000)] = _GUARD.pause_after_timeouts
+    rubber_stamp_ms: Annotated[float, Strict(), Field(ge=0, le=10_000, allow_inf_nan=False)] = (
+        _GUARD.rubber_stamp_ms
+    )
+    rubber_stamp_streak: Annotated[int, Strict(), Field(ge=0, le=1000)] = _GUARD.rubber_stamp_streak
     ask_above_refusal: Threshold | None = _GUARD.ask_above_refusal
 
 
@@ -156,7 +158,9 @@ class SessionCreate(BaseModel):
     countdown_max_s: Countdown = SCALED_MAX_S
     confirm_below: Threshold = 0.0
     guard: GuardIn = Field(default_factory=GuardIn)
-    coach: bool | None = Field(default=None, description="coach mode; null: on for a trainee, else off")
+    coach: Annotated[bool, Strict()] | None = Field(
+        default=None, description="coach mode; null: on for a trainee, else off"
+    )
     condition: Literal[Condition.SUPERVISED, Condition.WIZARD] = Condition.SUPERVISED
     change_at: Annotated[int, Strict(), Field(ge=1, lt=SEED_LIMIT)] | None = None
     change_to: NamedChild | None = None

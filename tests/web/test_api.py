@@ -111,6 +111,14 @@ def test_create_without_countdown(client: TestClient, clock: FakeClock) -> None:
         {"name": ""},
         {"colour": "blue"},
         {"pretrained": "/nonexistent/model.pt", "learner": "paper"},
+        # Strict: a number or a string is not a yes/no, nor a string a count (schemathesis found 0.0).
+        {"coach": 0.0},
+        {"coach": 1},
+        {"coach": "true"},
+        {"guard": {"window": "5"}},
+        {"guard": {"pause_after_timeouts": True}},
+        {"guard": {"rubber_stamp_ms": "300"}},
+        {"guard": {"rubber_stamp_streak": 2.5}},
     ],
 )
 def test_create_refuses_bad_bodies(client: TestClient, body: dict[str, Any]) -> None:
