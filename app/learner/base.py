@@ -58,7 +58,11 @@ class Standardises(Protocol):
     """A learner that standardises its inputs: states are compared in that space (warnings)."""
 
     def standardise(self, states: np.ndarray) -> np.ndarray:
-        """States ``(n, 3)`` as the learner's network sees them now, float64."""
+        """States ``(n, 3)`` as the learner's network sees them now, float64.
+
+        Affine per input (a scale and an offset each): the warnings take the distance of two states
+        as their difference times the scale (:mod:`app.sessions.warnings`).
+        """
         ...
 
 

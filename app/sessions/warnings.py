@@ -57,9 +57,17 @@ class WarningIndex:
         if not radius > 0 or limit <= 0:
             raise ValueError(f"radius and limit must be positive, got {radius!r} and {limit!r}")
         self.radius, self.limit, self.use = float(radius), int(limit), list(use)
-        self._states: list[list[State]] = [[] for _ in range(N_ACTIONS)]
+        # The inputs compared as a slice where they are consecutive (numpy's fancy indexing costs
+        # more than the search at these sizes).
+        consecutive = self.use == list(range(self.use[0], self.use[-1] + 1))
+        self._pick: slice | np.ndarray = (
+            slice(self.use[0], self.use[-1] + 1) if consecutive else np.array(self.use)
+        )
+        # Per action: the setbacks' states (the inputs compared only) as rows of a buffer that doubles
+        # when full (a proposal searches them all, and a live session adds one nearly every step),
+        # and their references.
+        self._states = [self._empty(16) for _ in range(N_ACTIONS)]
         self._refs: list[list[tuple[str, int, WarningReason]]] = [[] for _ in range(N_ACTIONS)]
-        self._arrays: list[np.ndarray | None] = [None] * N_ACTIONS
 
     def __len__(self) -> int:
         return sum(len(refs) for refs in self._refs)
@@ -67,9 +75,11 @@ class WarningIndex:
     def observe(self, session_id: str, record: StepRecord) -> None:
         """Keep the setbacks of a decided step."""
         for action, reason in setbacks_of(record):
-            self._states[action].append(record.state)
+            n, states = len(self._refs[action]), self._states[action]
+            if n == len(states):
+                states = self._states[action] = np.concatenate([states, np.empty_like(states)])
+            states[n] = [record.state[i] for i in self.use]
             self._refs[action].append((session_id, record.step, reason))
-            self._arrays[action] = None
 
     def observe_all(self, steps: Iterable[tuple[str, StepRecord]]) -> None:
         """Keep the setbacks of many ``(session id, step)`` (``Store.setbacks``)."""
@@ -82,33 +92,48 @@ class WarningIndex:
             refs = self._refs[action]
             keep = [i for i, ref in enumerate(refs) if ref != (session_id, step, WarningReason.OVERRIDDEN)]
             if len(keep) != len(refs):
-                self._states[action] = [self._states[action][i] for i in keep]
+                kept = self._states[action][keep]
+                self._states[action] = np.concatenate([kept, self._empty(16)])
                 self._refs[action] = [refs[i] for i in keep]
-                self._arrays[action] = None
 
     def warnings(self, state: State, action: int, learner: Any = None) -> tuple[ProposalWarning, ...]:
-        """The setbacks of ``action`` near ``state``, nearest first (at most ``limit``)."""
+        """The setbacks of ``action`` near ``state``, nearest first (at most ``limit``).
+
+        The learner's standardisation is affine per input (``Standardises``), so the distance of
+        two standardised states is their difference times its scale: one product per proposal,
+        not the standardisation of every setback.
+        """
         refs = self._refs[int(action)]
         if not refs:
             return ()
-        states = self._arrays[int(action)]
-        if states is None:
-            states = self._arrays[int(action)] = np.asarray(self._states[int(action)], dtype=np.float64)
-        points = _standardised(np.vstack([np.asarray(state, dtype=np.float64), states]), learner)
-        points = points[:, self.use]
-        distance = np.sqrt(((points[1:] - points[0]) ** 2).sum(axis=1))
-        near = np.flatnonzero(distance <= self.radius)
+        diff = self._states[int(action)][: len(refs)] - np.asarray(state, dtype=np.float64)[self._pick]
+        diff *= _scale(learner)[self._pick]
+        squared = np.einsum("ij,ij->i", diff, diff)
+        near = np.flatnonzero(squared <= self.radius * self.radius)
         if near.size == 0:
             return ()
+        distance = np.sqrt(squared[near])
         # Nearest first; at equal distance the most recent first.
-        order = sorted(near.tolist(), key=lambda i: (distance[i], -i))[: self.limit]
-        return tuple(ProposalWarning(refs[i][1], refs[i][0], refs[i][2], float(distance[i])) for i in order)
+        order = np.lexsort((-near, distance))[: self.limit].tolist()
+        return tuple(
+            ProposalWarning(refs[i][1], refs[i][0], refs[i][2], float(distance[j]))
+            for i, j in zip(near[order].tolist(), order, strict=True)
+        )
+
+    def _empty(self, rows: int) -> np.ndarray:
+        return np.empty((rows, len(self.use)), dtype=np.float64)
 
 
-def _standardised(states: np.ndarray, learner: Any) -> np.ndarray:
+_UNIT = np.array([[0.0, 0.0, 0.0], [1.0, 1.0, 1.0]])
+_UNIFORM_SCALE = np.full(3, 1.0 / UNIFORM_SD)
+
+
+def _scale(learner: Any) -> np.ndarray:
+    """Per input, how much a difference of 1 is in the learner's standardised space."""
     # What ``isinstance(learner, Standardises)`` checks, without the runtime Protocol check's
     # 17-61 us per call on Python 3.11 (this runs for every proposal).
     standardise = getattr(learner, "standardise", None)
     if callable(standardise):
-        return np.asarray(standardise(states), dtype=np.float64)
-    return states / UNIFORM_SD
+        zero, one = np.asarray(standardise(_UNIT), dtype=np.float64)
+        return one - zero
+    return _UNIFORM_SCALE

@@ -93,6 +93,37 @@ def test_the_learners_standardisation_is_the_space() -> None:
     assert only_em.warnings((1.0, 0.4, 0.5), P)[0].distance == 0.0
 
 
+@pytest.mark.parametrize("use", [(1, 2), (0, 2)])
+@pytest.mark.parametrize("standardising", [False, True])
+def test_many_setbacks_are_searched_as_every_state_standardised_would_be(
+    use: tuple[int, ...], standardising: bool
+) -> None:
+    """Past the buffer's first sizes, after forgetting and with or without the learner's scale: the
+    warnings of the affine shortcut are those of standardising every setback's state."""
+    rng = np.random.default_rng(3)
+    learner = make_learner("sparc", seed=0) if standardising else None
+    if learner is not None:
+        for s in rng.random((40, 3), dtype=np.float32) * 0.4:  # inputs of unequal spread
+            learner.propose(s)
+            learner.learn(s, 0)
+    index, kept = WarningIndex(radius=0.6, limit=5, use=use), []
+    for n, state in enumerate(map(tuple, rng.random((150, 3)).tolist())):
+        index.observe("s", step(n, state, P, DecisionKind.OVERRIDDEN, executed=E))
+        kept.append((n, state))
+        if n % 40 == 39:
+            index.forget_override("s", n - 7)
+            kept = [(m, st) for m, st in kept if m != n - 7]
+    for here in map(tuple, rng.random((20, 3)).tolist()):
+        rows = np.array([here] + [st for _, st in kept])
+        points = (learner.standardise(rows) if learner is not None else rows / UNIFORM_SD)[:, list(use)]
+        distance = np.linalg.norm(points[1:] - points[0], axis=1)
+        near = sorted((d, -i) for i, d in enumerate(distance) if d <= 0.6)[:5]
+        warned = index.warnings(here, P, learner)
+        assert [w.step for w in warned] == [kept[-i][0] for _, i in near]
+        assert [w.distance for w in warned] == pytest.approx([d for d, _ in near], abs=1e-12)
+    assert len(index) == len(kept) == 147
+
+
 def test_bad_settings_are_refused() -> None:
     with pytest.raises(ValueError, match="radius and limit must be positive"):
         WarningIndex(radius=0)
