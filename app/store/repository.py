@@ -32,6 +32,7 @@ from app.store.rows import (
     ADVANCE_FROM,
     CHECKPOINTS,
     GET_SESSION,
+    INSERT_ONE_STEP,
     INSERT_STEP,
     SESSIONS,
     STEPS,
@@ -204,7 +205,7 @@ class Store(LogQueries, CheckpointStore):
 
         def write(conn: Connection) -> SessionInfo:
             info = _advance(conn, known, record.step, params)
-            conn.execute(INSERT_STEP, {**values, "expert_action": expert_of(info.spec, record.state)})
+            INSERT_ONE_STEP.run(conn, {**values, "expert_action": expert_of(info.spec, record.state)})
             # What the row now holds, without reading it back (every write goes through here).
             return replace(
                 info,
@@ -348,7 +349,7 @@ def _advance(conn: Connection, known: SessionInfo | None, step: int, params: dic
         known is not None
         and known.id == params["sid"]
         and known.step_count == step
-        and conn.execute(ADVANCE_FROM, {**params, "at": step}).rowcount == 1
+        and ADVANCE_FROM.run(conn, {**params, "at": step}) == 1
     ):
         return known
     info = _get(conn, params["sid"])

@@ -17,6 +17,7 @@ from app.domain import N_ACTIONS, Action, DecisionKind, SessionSpec, Status
 from app.engine import StepRecord
 from app.store.errors import StoreError
 from app.store.models import CheckpointModel, SessionModel, StepModel
+from app.store.prepared import Prepared
 from app.store.records import Pending, PendingLike, SessionInfo
 from app.supervisor import paper_rule
 
@@ -46,9 +47,11 @@ ADVANCE = (
 )
 # The same, only from the step the writer knows the session is at, and not on an ended session:
 # the decision path's append needs no read of the session first (0 rows: it was not there).
-ADVANCE_FROM = ADVANCE.where(SESSIONS.c.step_count == bindparam("at")).where(
-    SESSIONS.c.status != Status.ENDED.value
+ADVANCE_FROM = Prepared(
+    ADVANCE.where(SESSIONS.c.step_count == bindparam("at")).where(SESSIONS.c.status != Status.ENDED.value)
 )
+#: One step's row, as a decision writes it (``INSERT_STEP`` serves the batches).
+INSERT_ONE_STEP = Prepared(INSERT_STEP)
 
 
 def tallied_steps(session_id: str) -> Any:
