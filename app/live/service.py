@@ -310,12 +310,10 @@ class LiveService:
     def _execute(
         self, live: LiveSession, answer: Decision, decided_at: datetime, decided_by: str | None = None
     ) -> Outcome:
-        record, next_proposal = live.execute(answer, decided_at)
-        if decided_by is not None:
-            record = replace(record, decided_by=decided_by)
+        record, next_proposal = live.execute(answer, decided_at, decided_by)
         try:
             # The step and the proposal that follows it (id and deadline) are one transaction.
-            info = self.store.append_step(live.id, record, next_pending=next_proposal, known=live.info)
+            info = self.store.append_step(live.id, record, next_pending=next_proposal, known=live.stored)
         except Exception:
             # The interaction has moved on without the commit: rebuild it from the log next time.
             self.registry.evict(live)
@@ -338,7 +336,7 @@ class LiveService:
             return 0
         assert live.proposal is not None and live.proposal.deadline is not None
         outcome = self._execute(live, Decision(None, None), decided_at=live.proposal.deadline)
-        if live.guard.should_pause() and live.info.spec.condition is Condition.SUPERVISED:
+        if live.guard.should_pause() and live.stored.spec.condition is Condition.SUPERVISED:
             # Nobody seems to be supervising: the proposal after the time-outs waits, paused.
             live.guard.pausing(outcome.step.step)
             self._set_status_locked(live, Status.PAUSED)

@@ -140,6 +140,11 @@ class LiveSession:
         self._info = info
 
     @property
+    def stored(self) -> SessionInfo:
+        """The session as last committed, without the guard's figures (no copy: the store's view)."""
+        return self._info
+
+    @property
     def id(self) -> str:
         return self._info.id
 
@@ -221,7 +226,9 @@ class LiveSession:
             raise Conflict(f"that proposal is not pending (the pending proposal is {current})")
         return pending
 
-    def execute(self, answer: Decision, decided_at: datetime) -> tuple[StepRecord, PendingProposal]:
+    def execute(
+        self, answer: Decision, decided_at: datetime, decided_by: str | None = None
+    ) -> tuple[StepRecord, PendingProposal]:
         """Run the pending proposal's step with ``answer``; the record and the next proposal.
 
         The interaction moves on (the learner has learnt): if committing what this returns fails,
@@ -237,6 +244,7 @@ class LiveSession:
             decided_at=decided_at,
             window_s=pending.window_s,
             requires_confirmation=pending.requires_confirmation,
+            decided_by=decided_by,
         )
         # The next proposal's window and warnings already know this step.
         self.guard.observe(record)
