@@ -12,6 +12,7 @@ from typing import Any
 from fastapi import FastAPI, Request
 from fastapi.staticfiles import StaticFiles
 from fastapi.templating import Jinja2Templates
+from starlette.types import ASGIApp, Receive, Scope, Send
 
 from app.config import Settings
 from app.live.clock import Clock
@@ -33,10 +34,41 @@ def _signed_in(request: Request) -> dict[str, Any]:
     }
 
 
-def create_app(settings: Settings | None = None, *, clock: Clock | None = None) -> FastAPI:
+class Studio(FastAPI):
+    """FastAPI behind our three bare ASGI layers: the guard, the body limit, the decision's fast path.
+
+    They run in front of the whole of FastAPI's own stack (its error, body-limit and telemetry
+    layers, Starlette's app), not inside it as ``add_middleware`` would put them, so that a decision
+    the fast path answers runs none of it (``docs/scaling.md``, "The fast path in front"). Every other
+    request goes on through the guard and the body limit to FastAPI as before.
+    """
+
+    front: ASGIApp
+    """The guard, then the body limit, then (if switched on) the fast path, then :meth:`behind`."""
+    fast: FastDecisions | None = None
+
+    async def __call__(self, scope: Scope, receive: Receive, send: Send) -> None:
+        scope["app"] = self  # as Starlette's own ``__call__`` sets it: the layers read the state
+        await self.front(scope, receive, send)
+
+    async def behind(self, scope: Scope, receive: Receive, send: Send) -> None:
+        """FastAPI's stack, as a plain FastAPI app would run the request."""
+        await super().__call__(scope, receive, send)
+
+    def put_in_front(self, settings: Settings, stats: FastStats) -> None:
+        """Build :attr:`front` (once, at creation)."""
+        inner: ASGIApp = self.behind
+        if settings.fast_decisions:
+            inner = self.fast = FastDecisions(inner, stats=stats)
+        overrides = {"/api/models": settings.max_model_bytes}
+        inner = BodySizeLimit(inner, max_bytes=settings.max_body_bytes, overrides=overrides)
+        self.front = Guard(inner, allowed_hosts=settings.allowed_hosts)  # outermost: runs first
+
+
+def create_app(settings: Settings | None = None, *, clock: Clock | None = None) -> Studio:
     """The SPARC Studio server; ``clock`` lets tests drive the countdowns by hand."""
     settings = settings or Settings()
-    app = FastAPI(
+    app = Studio(
         title="SPARC Studio",
         version="0.1.0",
         docs_url=None,
@@ -52,12 +84,7 @@ def create_app(settings: Settings | None = None, *, clock: Clock | None = None) 
     app.state.reviews = review.ReviewCache()
     install_error_handlers(app)
     app.state.fast = FastStats()  # what the decision's fast path answered, and what it passed on
-    if settings.fast_decisions:  # inside the body limit and the guard (added later: outer)
-        app.add_middleware(FastDecisions, stats=app.state.fast)
-    app.add_middleware(
-        BodySizeLimit, max_bytes=settings.max_body_bytes, overrides={"/api/models": settings.max_model_bytes}
-    )
-    app.add_middleware(Guard, allowed_hosts=settings.allowed_hosts)  # outermost: runs first
+    app.put_in_front(settings, app.state.fast)
     for router in (
         api.router,
         events.router,

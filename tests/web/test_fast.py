@@ -227,7 +227,7 @@ def test_switched_off_every_decision_goes_through_fastapi(
 ) -> None:
     off = settings.model_copy(update={"fast_decisions": False})
     app = create_app(off, clock=clock)
-    assert all(m.cls is not FastDecisions for m in app.user_middleware)
+    assert app.fast is None and all(m.cls is not FastDecisions for m in app.user_middleware)
     with TestClient(app, headers=bearer(token)) as c:
         sid = create(c)["id"]
         p = proposal(c, sid)
