@@ -63,9 +63,9 @@ class WarningIndex:
         self._pick: slice | np.ndarray = (
             slice(self.use[0], self.use[-1] + 1) if consecutive else np.array(self.use)
         )
-        # Per action: the setbacks' states (the inputs compared only) as rows of a buffer that doubles
-        # when full (a proposal searches them all, and a live session adds one nearly every step),
-        # and their references.
+        # Per action: the setbacks' states (the inputs compared only) as the columns of a buffer that
+        # doubles when full (a proposal searches them all, and a live session adds one nearly every
+        # step; one row per input keeps numpy's loops long), and their references.
         self._states = [self._empty(16) for _ in range(N_ACTIONS)]
         self._refs: list[list[tuple[str, int, WarningReason]]] = [[] for _ in range(N_ACTIONS)]
 
@@ -76,9 +76,9 @@ class WarningIndex:
         """Keep the setbacks of a decided step."""
         for action, reason in setbacks_of(record):
             n, states = len(self._refs[action]), self._states[action]
-            if n == len(states):
-                states = self._states[action] = np.concatenate([states, np.empty_like(states)])
-            states[n] = [record.state[i] for i in self.use]
+            if n == states.shape[1]:
+                states = self._states[action] = np.concatenate([states, np.empty_like(states)], axis=1)
+            states[:, n] = [record.state[i] for i in self.use]
             self._refs[action].append((session_id, record.step, reason))
 
     def observe_all(self, steps: Iterable[tuple[str, StepRecord]]) -> None:
@@ -92,8 +92,8 @@ class WarningIndex:
             refs = self._refs[action]
             keep = [i for i, ref in enumerate(refs) if ref != (session_id, step, WarningReason.OVERRIDDEN)]
             if len(keep) != len(refs):
-                kept = self._states[action][keep]
-                self._states[action] = np.concatenate([kept, self._empty(16)])
+                kept = self._states[action][:, keep]
+                self._states[action] = np.concatenate([kept, self._empty(16)], axis=1)
                 self._refs[action] = [refs[i] for i in keep]
 
     def warnings(self, state: State, action: int, learner: Any = None) -> tuple[ProposalWarning, ...]:
@@ -106,9 +106,13 @@ class WarningIndex:
         refs = self._refs[int(action)]
         if not refs:
             return ()
-        diff = self._states[int(action)][: len(refs)] - np.asarray(state, dtype=np.float64)[self._pick]
-        diff *= _scale(learner)[self._pick]
-        squared = np.einsum("ij,ij->i", diff, diff)
+        here = np.asarray(state, dtype=np.float64)[self._pick, None]
+        diff = self._states[int(action)][:, : len(refs)] - here
+        diff *= _scale(learner)[self._pick, None]
+        diff *= diff
+        squared = diff[0]
+        for more in diff[1:]:
+            squared = squared + more
         near = np.flatnonzero(squared <= self.radius * self.radius)
         if near.size == 0:
             return ()
@@ -121,7 +125,7 @@ class WarningIndex:
         )
 
     def _empty(self, rows: int) -> np.ndarray:
-        return np.empty((rows, len(self.use)), dtype=np.float64)
+        return np.empty((len(self.use), rows), dtype=np.float64)
 
 
 _UNIT = np.array([[0.0, 0.0, 0.0], [1.0, 1.0, 1.0]])
