@@ -105,7 +105,14 @@ def _install_sqlite_listeners(engine: Engine) -> None:
     @event.listens_for(engine, "begin")
     def _on_begin(conn: Connection) -> None:
         mode = conn.get_execution_options().get("sqlite_begin", "DEFERRED")
-        conn.exec_driver_sql("BEGIN IMMEDIATE" if mode == "IMMEDIATE" else "BEGIN")
+        sql = "BEGIN IMMEDIATE" if mode == "IMMEDIATE" else "BEGIN"
+        # On the driver's connection: every decision begins a transaction, and SQLAlchemy's own
+        # execution of the statement cost about 25 µs of it (``docs/scaling.md``). An error is
+        # raised as SQLAlchemy would raise it, so ``translate_errors`` tells it as any other.
+        try:
+            conn.connection.driver_connection.execute(sql)  # type: ignore[union-attr]
+        except sqlite3.Error as err:
+            raise exc.DBAPIError.instance(sql, (), err, sqlite3.Error, dialect=conn.dialect) from err
 
 
 class Database:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import sqlite3
 from pathlib import Path
 
 import pytest
@@ -10,7 +11,8 @@ from alembic.runtime.migration import MigrationContext
 from sqlalchemy import inspect
 
 from app.store import Database, IncompatibleDatabase, StoreError, open_database
-from app.store.database import head_revision
+from app.store.database import head_revision, translate_errors
+from app.store.errors import StorageUnavailable
 from app.store.models import Base
 
 
@@ -50,19 +52,19 @@ def test_foreign_keys_are_back_on_after_upgrade(sqlite_db: Database) -> None:
         assert conn.exec_driver_sql("PRAGMA foreign_keys").scalar() == 1
 
 
-def test_writer_begins_immediate(sqlite_db: Database) -> None:
-    statements: list[str] = []
-    from sqlalchemy import event
-
-    @event.listens_for(sqlite_db.engine, "before_cursor_execute")
-    def _log(conn, cursor, statement, *args):  # type: ignore[no-untyped-def]
-        statements.append(statement)
-
-    with sqlite_db.writer.connect() as conn, conn.begin():
-        conn.exec_driver_sql("SELECT 1")
-    with sqlite_db.engine.connect() as conn, conn.begin():
-        conn.exec_driver_sql("SELECT 1")
-    assert statements == ["BEGIN IMMEDIATE", "SELECT 1", "BEGIN", "SELECT 1"]
+def test_writer_begins_immediate(sqlite_db: Database, tmp_path: Path) -> None:
+    """The writer's transactions take the write lock when they begin; the others' do not."""
+    other = sqlite3.connect(tmp_path / "sparc.db", isolation_level=None, timeout=0)
+    try:
+        locked = pytest.raises(sqlite3.OperationalError, match="database is locked")
+        with sqlite_db.writer.connect() as conn, conn.begin(), locked:
+            other.execute("BEGIN IMMEDIATE")
+        with sqlite_db.engine.connect() as conn, conn.begin():
+            conn.exec_driver_sql("SELECT 1")
+            other.execute("BEGIN IMMEDIATE")  # a reader's transaction holds no lock
+            other.rollback()
+    finally:
+        other.close()
 
 
 def test_parent_folder_is_created(tmp_path: Path) -> None:
@@ -204,3 +206,22 @@ def test_the_same_batch_with_foreign_keys_on_would_lose_the_steps(
         conn.commit()
     assert store.steps(info.id) == []
     db.dispose()
+
+
+def test_a_write_that_cannot_begin_is_told_as_a_storage_error(sqlite_db: Database, tmp_path: Path) -> None:
+    """The writer's ``BEGIN IMMEDIATE`` (sent on the driver's connection) fails as any statement
+    would: another process holds the write lock past the busy timeout."""
+    holder = sqlite3.connect(tmp_path / "sparc.db", isolation_level=None)
+    holder.execute("BEGIN IMMEDIATE")
+    try:
+        with sqlite_db.writer.connect() as conn:
+            conn.connection.driver_connection.execute("PRAGMA busy_timeout = 50")  # type: ignore[union-attr]
+            locked = pytest.raises(StorageUnavailable, match="storing a step: .*database is locked")
+            with locked, translate_errors("storing a step"), conn.begin():
+                pass
+            assert not conn.in_transaction()
+            holder.rollback()
+            with conn.begin():  # the lock gone, the same connection begins again
+                assert conn.in_transaction()
+    finally:
+        holder.close()
