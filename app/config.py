@@ -9,6 +9,9 @@ from pydantic_settings import BaseSettings, NoDecode, SettingsConfigDict
 
 from app.domain import COUNTDOWN_MAX_S, COUNTDOWN_MIN_S
 
+#: Live workers by default (``docs/scaling.md``, "How many live workers"); the live service's too.
+DECISION_WORKERS = 2
+
 
 class Settings(BaseSettings):
     """Everything the server can be told; bad values stop it at start with a clear message."""
@@ -29,7 +32,7 @@ class Settings(BaseSettings):
     """How long shutdown waits for open connections (event streams never close by themselves)."""
     history_steps: int = Field(default=400, ge=10, le=100_000)
     """How many recent steps a live page's first snapshot carries for its charts."""
-    decision_workers: int = Field(default=2, ge=1, le=256)
+    decision_workers: int = Field(default=DECISION_WORKERS, ge=1, le=256)
     """Threads that run decisions, time-outs and the deferred replay rounds, and reload running
     sessions at start (other requests run in FastAPI's own thread pool; torch and database work
     never run on the event loop). A decision holds the GIL most of its time, so more threads only

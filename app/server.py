@@ -195,9 +195,9 @@ def warm_up() -> None:
 
     from app.learner import configure_torch, make_learner
 
+    configure_torch()
     for name in ("sparc", "paper"):
         learner = make_learner(name, seed=0)
-        configure_torch()
         for i in range(3):
             obs = np.array([0.2 * i, 0.5, 0.1], dtype=np.float32)
             learner.propose(obs)
@@ -209,8 +209,8 @@ def freeze_heap() -> int:
     code after :func:`warm_up`) out of the garbage collector's generations; returns how many.
 
     A full collection walks every tracked object, and torch, numpy, SQLAlchemy, FastAPI and
-    pydantic bring some hundreds of thousands: with 200 live sessions it took 43–172 ms, a stall of
-    every decision and event (``docs/scaling.md``, "The collector's pauses"). Frozen objects are
+    pydantic bring some hundreds of thousands: each took 145–190 ms of CPU under 200 live sessions,
+    a stall of every decision and event (``docs/scaling.md``, "The collector's pauses"). Frozen objects are
     still freed when their count of references falls to zero; only a cycle among them is never
     collected, and what the server builds at startup lives as long as the process anyway."""
     gc.collect()

@@ -18,6 +18,7 @@ from dataclasses import replace
 from datetime import UTC, datetime
 from typing import Any, TypeVar
 
+from app.config import DECISION_WORKERS
 from app.domain import Action, Condition, Decision, SessionSpec, Status
 from app.engine import StepRecord
 from app.live.admission import Admission
@@ -51,7 +52,7 @@ class LiveService:
         *,
         clock: Clock | None = None,
         history_steps: int = 400,
-        workers: int = 2,
+        workers: int = DECISION_WORKERS,
         shelf: ModelShelf | None = None,
         max_running_per_user: int | None = None,
         max_running: int | None = None,
