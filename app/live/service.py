@@ -321,7 +321,9 @@ class LiveService:
             raise
         outcome = live.committed(record, next_proposal, info)
         # Only now, after the commit, is anything about the step shown.
-        self._publish(live, "step", (record, live.info))
+        # The session with the guard's figures is built for a stream that follows it, and only then:
+        # an event is for the streams there are (a later one starts from a snapshot; events.py).
+        self._publish(live, "step", (record, live.info if self.broker.subscribers(live.id) else live.stored))
         self._publish(live, "proposal", next_proposal)
         self._schedule(live.id, next_proposal)
         settle_later(self._executor, live)  # the learner's regular round, after the response

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import asyncio
 from collections.abc import Callable
 from datetime import timedelta
 from pathlib import Path
@@ -265,3 +266,25 @@ def test_proposals_and_steps_carry_their_window(live: LiveService, clock: FakeCl
     assert record.decision is DecisionKind.TIMED_OUT and record.window_s == 3.0
     assert live.get(sid).attention.consecutive_timeouts == 1  # type: ignore[union-attr]
     assert isinstance(Action(record.executed_action), Action)
+
+
+def test_a_streams_step_events_carry_the_guards_figures_as_of_their_step(live: LiveService) -> None:
+    """Built only for a session someone follows (the events of an unfollowed one go nowhere)."""
+    sid = live.create(spec(countdown_s=None)).id
+    for _ in range(2):  # nobody follows yet
+        pending = live.registry.get(sid).proposal  # type: ignore[union-attr]
+        live.decide(sid, pending.proposal_id, None)  # type: ignore[union-attr]
+
+    async def follow() -> list[Event]:
+        sub = live.broker.subscribe(sid)
+        for answer in (None, "waving", None):
+            pending = live.registry.get(sid).proposal  # type: ignore[union-attr]
+            live.decide(sid, pending.proposal_id, answer)  # type: ignore[union-attr]
+        events = [await sub.get() for _ in range(6)]
+        sub.close()
+        return events
+
+    steps = [e.data for e in asyncio.run(follow()) if isinstance(e, Event) and e.kind == "step"]
+    assert [record.step for record, _ in steps] == [2, 3, 4]
+    assert [info.attention.proposals for _, info in steps] == [3, 4, 5]
+    assert steps[-1][1].attention == live.get(sid).attention
