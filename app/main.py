@@ -39,7 +39,7 @@ class Studio(FastAPI):
 
     They run in front of the whole of FastAPI's own stack (its error, body-limit and telemetry
     layers, Starlette's app), not inside it as ``add_middleware`` would put them, so that a decision
-    the fast path answers runs none of it (``docs/scaling.md``, "The fast path in front"). Every other
+    the fast path answers runs none of it (``docs/scaling.md``, "The decision's own CPU"). Every other
     request goes on through the guard and the body limit to FastAPI as before.
     """
 
