@@ -56,6 +56,8 @@ class WarningIndex:
     def __init__(self, *, radius: float = RADIUS, limit: int = LIMIT, use: tuple[int, ...] = INPUTS):
         if not radius > 0 or limit <= 0:
             raise ValueError(f"radius and limit must be positive, got {radius!r} and {limit!r}")
+        if not use or any(i not in range(3) for i in use):
+            raise ValueError(f"use names the inputs compared, some of 0, 1 and 2, got {use!r}")
         self.radius, self.limit, self.use = float(radius), int(limit), list(use)
         # The inputs compared as a slice where they are consecutive (numpy's fancy indexing costs
         # more than the search at these sizes).

@@ -127,3 +127,6 @@ def test_many_setbacks_are_searched_as_every_state_standardised_would_be(
 def test_bad_settings_are_refused() -> None:
     with pytest.raises(ValueError, match="radius and limit must be positive"):
         WarningIndex(radius=0)
+    for use in [(), (1, 3)]:
+        with pytest.raises(ValueError, match="use names the inputs compared"):
+            WarningIndex(use=use)
