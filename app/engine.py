@@ -106,11 +106,16 @@ class StepRecord:
 class DefersRounds(Protocol):
     """A learner whose regular replay rounds may run after the next proposal (``docs/scaling.md``).
 
-    ``learn_urgent`` keeps the decision and takes what the next proposal needs at once (the
-    surprise updates); it returns the regular updates it owes, which ``catch_up`` runs later.
+    ``learn_urgent`` keeps the decision and takes what the next proposal needs (the surprise
+    updates, at the latest when the next proposal is made: ``surprise_owed`` counts those that
+    wait because that proposal does not need them); it returns the regular updates it owes.
+    ``catch_up`` runs what is owed: the waiting surprise updates first, then the regular ones.
     """
 
     def learn_urgent(self, obs: np.ndarray, executed_action: int) -> int: ...
+
+    @property
+    def surprise_owed(self) -> int: ...
 
     def catch_up(self, updates: int) -> None: ...
 
@@ -337,22 +342,30 @@ class Interaction:
 
     @property
     def owed(self) -> int:
-        """Regular updates owed by the last decision (run by :meth:`settle`)."""
-        return self._owed
+        """Updates owed by the last decision (run by :meth:`settle`): its regular round, and the
+        surprise updates the learner put off because its next proposal does not need them."""
+        learner = self.learner
+        return self._owed + (learner.surprise_owed if isinstance(learner, DefersRounds) else 0)
 
     def settle(self) -> int:
-        """Run the regular updates the last decision owes; how many ran (0: none were owed).
+        """Run the updates the last decision owes; how many ran (0: none were owed).
 
-        With deferred rounds the order of updates is always: decision *n*'s urgent updates, the
-        proposal for *n* + 1, decision *n*'s regular round, decision *n* + 1's urgent updates...
+        With deferred rounds the order of updates is always: decision *n*'s surprise updates, the
+        proposal for *n* + 1, decision *n*'s regular round, decision *n* + 1's surprise updates...
         whenever ``settle`` is called (after the response, or at the start of the next decision),
-        so a replay of the log gets the same learner bit for bit. Call it only once the next
-        proposal has been made.
+        so a replay of the log gets the same learner bit for bit. (While the tree makes the
+        proposal, the surprise updates may run after it too: it does not depend on them, and the
+        networks' guess at its input is taken once they have run, so nothing else changes.) Call
+        it only once the next proposal has been made.
         """
         owed, self._owed = self._owed, 0
-        if owed and isinstance(self.learner, DefersRounds):
-            self.learner.catch_up(owed)
-        return owed
+        learner = self.learner
+        if not isinstance(learner, DefersRounds):
+            return owed
+        surprises = learner.surprise_owed
+        if owed or surprises:
+            learner.catch_up(owed)
+        return owed + surprises
 
     def step(self, supervisor: Supervisor | None) -> StepRecord:
         """One full step with a supervisor callable (``None``: nobody is asked)."""

@@ -4,12 +4,18 @@ in an order that is a pure function of the log (resume and checkpoints stay bit-
 from __future__ import annotations
 
 import random
+from typing import Any
 
+import pytest
 import torch
 
 from app.domain import Decision
 from app.engine import Interaction, StepRecord
+from app.engine import run as run_steps
 from app.learner import make_learner
+from app.learner.base import as_input
+from app.learner.linear import tree_led
+from app.learner.sparc import SparcLearner
 from app.sim import ChildEnv
 from app.supervisor import ImperfectSupervisor, ScriptedSupervisor
 
@@ -81,21 +87,110 @@ def test_a_checkpoint_keeps_the_owed_round() -> None:
     assert same_learner(a, b)
 
 
-def test_the_surprise_updates_are_not_deferred() -> None:
+def _overridden(inter: Interaction) -> None:
+    proposal = inter.propose()
+    inter.decide(Decision((proposal.action + 1) % 3))  # an override: a surprise
+
+
+def test_surprise_updates_wait_while_the_tree_makes_the_next_proposal() -> None:
     inter = interaction()
     supervised(inter, 20, settle_p=1.0)
     learner = inter.learner
+    assert tree_led(learner, as_input(inter.observation)) is not None  # young: the tree proposes
     before = learner.updates  # type: ignore[attr-defined]
-    proposal = inter.propose()
-    inter.decide(Decision((proposal.action + 1) % 3))  # an override: a surprise
+    _overridden(inter)
     surprise = learner.config.surprise_updates  # type: ignore[attr-defined]
-    assert learner.updates == before + surprise  # type: ignore[attr-defined]
+    assert learner.updates == before  # type: ignore[attr-defined]
     owed = inter.owed
-    assert owed in (0, learner.config.updates_per_step)  # type: ignore[attr-defined]
-    inter.propose()
+    assert owed - surprise in (0, learner.config.updates_per_step)  # type: ignore[attr-defined]
+    assert tree_led(learner, as_input(inter.observation)) is not None  # still the tree's turn
+    inter.propose()  # the tree's: the networks' updates still wait
+    assert learner.updates == before  # type: ignore[attr-defined]
     assert inter.settle() == owed
-    assert learner.updates == before + surprise + owed  # type: ignore[attr-defined]
+    assert learner.updates == before + owed  # type: ignore[attr-defined]
     assert inter.settle() == 0
+
+
+def test_surprise_updates_run_before_a_proposal_of_the_networks() -> None:
+    inter = Interaction(ChildEnv("low"), make_learner("sparc", seed=3, tree_decisions=0), defer_rounds=True)
+    inter.reset(seed=3)
+    supervised(inter, 20, settle_p=1.0)
+    learner = inter.learner
+    before = learner.updates  # type: ignore[attr-defined]
+    _overridden(inter)
+    surprise = learner.config.surprise_updates  # type: ignore[attr-defined]
+    owed = inter.owed
+    inter.propose()  # the networks make it (with the linear path): the surprise updates first
+    assert learner.updates == before + surprise  # type: ignore[attr-defined]
+    assert inter.owed == owed - surprise
+    assert inter.settle() == owed - surprise
+    assert learner.updates == before + owed  # type: ignore[attr-defined]
+
+
+class Eager(SparcLearner):
+    """The schedule before surprise updates could wait (its code as it was): they run inside the
+    decision, before the next proposal, which then takes the networks' guess at its input."""
+
+    def learn_urgent(self, obs: Any, executed_action: int) -> int:
+        extra, regular = self._keep(obs, executed_action)
+        if extra:
+            with torch.no_grad():
+                self._only_new = self._prior > 0
+                for _ in range(extra):
+                    self._update()
+            self._only_new = False
+        return regular
+
+
+def _pretrained(learner: SparcLearner) -> SparcLearner:
+    """``learner`` after 150 decisions of another child, as ``sparc retrain`` leaves it."""
+    run_steps(ChildEnv("high"), learner, ScriptedSupervisor(0.9, 0.9), 150, seed=8)
+    learner.as_prior()
+    return learner
+
+
+@pytest.mark.parametrize(
+    ("profile", "pretrained"), [("low", False), ("high", False), ("asymmetric", False), ("low", True)]
+)
+def test_waiting_surprise_updates_change_nothing_bit_for_bit(profile: str, pretrained: bool) -> None:
+    def run(learner: SparcLearner) -> tuple[list[StepRecord], Interaction, int]:
+        if pretrained:
+            learner = _pretrained(learner)
+        inter = Interaction(ChildEnv(profile), learner, defer_rounds=True)
+        inter.reset(seed=5)
+        sup = ImperfectSupervisor(ScriptedSupervisor(0.9, 0.9), wrong_p=0.1, miss_p=0.1, seed=5)
+        chance = random.Random(5)
+        records, waited = [], 0
+        for _ in range(300):
+            records.append(inter.step(sup))
+            inter.propose()
+            waited += learner.surprise_owed > 0
+            if chance.random() < 0.5:
+                inter.settle()
+        inter.settle()
+        return records, inter, waited
+
+    lazy, lazy_inter, waited = run(make_learner("sparc", seed=5))  # type: ignore[arg-type]
+    eager, eager_inter, _ = run(Eager(seed=5))
+    assert waited > 5  # the tree led often enough for the comparison to mean something
+    assert lazy == eager
+    assert same_learner(lazy_inter, eager_inter)
+    assert lazy_inter.learner.surprises == eager_inter.learner.surprises  # type: ignore[attr-defined]
+
+
+def test_a_learner_saved_with_updates_waiting_continues_bit_for_bit() -> None:
+    a = interaction()
+    supervised(a, 20, settle_p=1.0)
+    _overridden(a)
+    a.propose()
+    assert a.learner.surprise_owed  # type: ignore[attr-defined]
+    b = interaction(seed=99)
+    b.learner.load_state_dict(a.learner.state_dict())
+    assert b.learner.surprise_owed == a.learner.surprise_owed  # type: ignore[attr-defined]
+    a.learner.catch_up(0), b.learner.catch_up(0)  # type: ignore[attr-defined]
+    assert same_learner(a, b)
+    # ...and the networks' guess at the pending proposal's input, taken after the updates.
+    assert a.learner._cache is not None and a.learner._cache == b.learner._cache  # type: ignore[attr-defined]
 
 
 def test_inline_rounds_are_the_learners_own_learn() -> None:

@@ -84,13 +84,22 @@ def propose(
 ) -> tuple[list[float], int, float]:
     """The learner's proposal while it is new to the child: the tree's (``tree.py``) while it has
     made no more mistakes on this child than the rest, else the linear path's beside the networks'."""
-    tree = young_tree(learner)
-    if tree is not None and tree_leads(learner):
-        return tree_proposal(tree, x.numpy())
+    led = tree_led(learner, x)
+    if led is not None:
+        return led
     first, path = learner._prior, learner._linear
     if learner.decisions - first >= _window(learner) or path.start != first:
         return net, action, confidence  # too late, or not yet fitted on this child
     return combine(net, action, confidence, learner._linear.probabilities(x.numpy()))
+
+
+def tree_led(learner: Any, x: Any) -> tuple[list[float], int, float] | None:
+    """The tree's proposal if the tree makes it (it is in play and leads), else ``None``: then,
+    and only then, the proposal does not depend on the networks."""
+    tree = young_tree(learner)
+    if tree is not None and tree_leads(learner):
+        return tree_proposal(tree, x.numpy())
+    return None
 
 
 def follow(learner: Any, net_action: int, net_confidence: float) -> None:

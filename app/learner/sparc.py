@@ -49,7 +49,7 @@ from app.learner.adapt import (
 )
 from app.learner.base import as_input, seeded_generator
 from app.learner.ensemble import N_INPUTS, Ensemble
-from app.learner.linear import LinearPath, follow, propose
+from app.learner.linear import LinearPath, follow, propose, tree_led
 from app.learner.settings import PriorSettings, SparcConfig
 from app.learner.tree import load_tree_state, tree_state
 
@@ -116,6 +116,10 @@ class SparcLearner:
         self._low_np, self._span_np = self._low.numpy(), self._span.numpy()
         self._recent_columns = round((c.batch_size - 1) * c.recent_share)
         self._cache: tuple[list[float], int, float] | None = None
+        # Surprise updates put off while the tree makes the next proposal, and the input of that
+        # proposal, whose networks' guess is taken once they have run (``_pay``; docs/scaling.md).
+        self._surprise_owed = 0
+        self._guess_owed: torch.Tensor | None = None
         # The first ``_prior`` decisions of the replay came from earlier children (as_prior).
         self._prior = 0
         self._prior_strength = 0.0
@@ -138,6 +142,13 @@ class SparcLearner:
         the members disagree as well as when each of them is unsure.
         """
         x = as_input(obs)
+        if self._surprise_owed:
+            tree = tree_led(self, x)
+            if tree is not None:  # the networks play no part in it: their updates can wait
+                self._cache, self._guess_owed = None, x
+                probs, action, confidence = tree
+                return Proposal(action, tuple(2.0 * q - 1.0 for q in probs), confidence)
+            self.pay_owed()
         probs = self._mean_probabilities(x)
         action, confidence = _winner(probs)
         # learn() on the same observation then knows at once whether (and how sure) it is surprised.
@@ -149,6 +160,7 @@ class SparcLearner:
 
     def learn(self, obs: np.ndarray, executed_action: int) -> None:
         """Keep the decision, then a few Adam updates on replayed ones (more after a surprise)."""
+        self.pay_owed()
         extra, regular = self._keep(obs, executed_action)
         with torch.no_grad():
             for i in range(regular + extra):
@@ -196,6 +208,7 @@ class SparcLearner:
         the confidence falls. Uses no randomness; part of :meth:`state_dict`.
         """
         s = settings or PriorSettings()
+        self.pay_owed()
         mark_prior(self, self.decisions, s)
         restart_watch(self, new_child=True)  # a new child surprises anyway; none of its changes seen
         self._cache = None
@@ -214,6 +227,7 @@ class SparcLearner:
         action = int(executed_action)
         if not 0 <= action < N_ACTIONS:
             raise ValueError(f"executed_action must be 0..{N_ACTIONS - 1}, got {executed_action!r}")
+        self.pay_owed()
         n, first = self.decisions, self._prior
         rows = self._replay[first:n]
         match = (rows[:, :N_INPUTS] == as_input(obs)).all(dim=1) & (rows[:, N_INPUTS + action] == 1.0)
@@ -363,6 +377,10 @@ class SparcLearner:
             "prior": {"decisions": self._prior, "strength": self._prior_strength},
             "linear": self._linear.state_dict(),
             "tree": tree_state(self),
+            "owed": {
+                "surprise": self._surprise_owed,
+                "guess": None if self._guess_owed is None else self._guess_owed.tolist(),
+            },
         }
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
@@ -396,24 +414,51 @@ class SparcLearner:
         self._prior_strength = float(prior.get("strength", 0.0))
         self._linear.load_state_dict(state.get("linear"))
         load_tree_state(self, state.get("tree"))  # absent: saved before the tree, regrown when due
+        owed = state.get("owed") or {}  # absent: saved before surprise updates could wait
+        self._surprise_owed = int(owed.get("surprise", 0))
+        guess = owed.get("guess")
+        self._guess_owed = None if guess is None else torch.tensor(guess, dtype=torch.float32)
 
     # -- deferred regular rounds (issue 15, docs/scaling.md) ----------------------------------
 
     def learn_urgent(self, obs: np.ndarray, executed_action: int) -> int:
-        """:meth:`learn` without its regular round: keep the decision, take the surprise updates
-        at once (the next proposal must not repeat the mistake); return the regular updates owed,
-        for :meth:`catch_up` to run after the next proposal."""
+        """:meth:`learn` without its regular round: keep the decision and owe the surprise updates
+        (the next proposal must not repeat the mistake: :meth:`propose` runs them first unless the
+        tree makes it, which does not depend on the networks); return the regular updates owed,
+        for :meth:`catch_up` to run after the next proposal.
+
+        Every update runs in the order it would have run at once, and the networks' guess at the
+        next proposal's input (which tells the next decision whether it surprised them) is taken
+        right after the surprise updates, before the regular round: the same proposals, records
+        and weights, bit for bit (``tests/test_deferred_rounds.py``)."""
+        self.pay_owed()
         extra, regular = self._keep(obs, executed_action)
+        self._surprise_owed = extra
+        return regular
+
+    @property
+    def surprise_owed(self) -> int:
+        """Surprise updates waiting because the tree made the next proposal (:meth:`catch_up` runs them)."""
+        return self._surprise_owed
+
+    def pay_owed(self) -> None:
+        """Run the surprise updates owed now, then take the networks' guess at the input of the
+        proposal made meanwhile (every method that changes or reads the networks calls it first)."""
+        extra, self._surprise_owed = self._surprise_owed, 0
         if extra:
             with torch.no_grad():
                 self._only_new = self._prior > 0
                 for _ in range(extra):
                     self._update()
             self._only_new = False
-        return regular
+        x, self._guess_owed = self._guess_owed, None
+        if x is not None:
+            action, confidence = _winner(self._mean_probabilities(x))
+            self._cache = (x.tolist(), action, confidence)
 
     def catch_up(self, updates: int) -> None:
-        """Run ``updates`` regular updates owed by :meth:`learn_urgent`."""
+        """Run the surprise updates owed, then ``updates`` regular updates owed by :meth:`learn_urgent`."""
+        self.pay_owed()
         with torch.no_grad():
             for _ in range(updates):
                 self._update()

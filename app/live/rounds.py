@@ -1,11 +1,12 @@
 """The learner's deferred regular rounds: run after a decision's response, off its critical path.
 
 A decision's response waits only for what the next proposal needs (``docs/scaling.md``): the
-surprise updates run inside :meth:`~app.engine.Interaction.decide`, the regular replay round it
-owes runs here, on a worker thread, under the session's lock, once the next proposal is made and
-committed. If the next decision comes first, :meth:`~app.engine.Interaction.decide` runs the owed
-round itself before anything else: the order of updates is the same either way (a pure function
-of the log), so resume stays bit-exact and a proposal is at most one regular round behind.
+surprise updates run before the next proposal (unless the tree makes it: then they wait too);
+what the decision owes runs here, on a worker thread, under the session's lock, once the next
+proposal is made and committed. If the next decision comes first,
+:meth:`~app.engine.Interaction.decide` runs the owed round itself before anything else: the order
+of updates is the same either way (a pure function of the log), so resume stays bit-exact and a
+proposal is at most one regular round behind.
 """
 
 from __future__ import annotations
