@@ -117,6 +117,9 @@ class DefersRounds(Protocol):
     @property
     def surprise_owed(self) -> int: ...
 
+    @property
+    def owes(self) -> bool: ...
+
     def catch_up(self, updates: int) -> None: ...
 
 
@@ -161,6 +164,8 @@ class Interaction:
         self.condition: Condition = Condition.parse(condition)
         self.defers = defer_rounds and isinstance(learner, DefersRounds)
         """Regular replay rounds run after the next proposal (:meth:`settle`), not in :meth:`decide`."""
+        # Checked once: a runtime protocol's isinstance costs more than the call it guards.
+        self._deferring: DefersRounds | None = learner if self.defers else None  # type: ignore[assignment]
         self._owed = 0
         self.step_index = 0
         self._obs: np.ndarray | None = None
@@ -334,18 +339,23 @@ class Interaction:
         return record
 
     def _learn(self, obs: np.ndarray, executed: int) -> None:
-        learner = self.learner
-        if self.defers and isinstance(learner, DefersRounds):
-            self._owed = learner.learn_urgent(obs, executed)
+        if self._deferring is not None:
+            self._owed = self._deferring.learn_urgent(obs, executed)
         else:
-            learner.learn(obs, executed)
+            self.learner.learn(obs, executed)
 
     @property
     def owed(self) -> int:
         """Updates owed by the last decision (run by :meth:`settle`): its regular round, and the
         surprise updates the learner put off because its next proposal does not need them."""
-        learner = self.learner
-        return self._owed + (learner.surprise_owed if isinstance(learner, DefersRounds) else 0)
+        deferring = self._deferring
+        return self._owed + (0 if deferring is None else deferring.surprise_owed)
+
+    @property
+    def owes(self) -> bool:
+        """Whether the last decision left learner work for :meth:`settle` (updates or a refit)."""
+        deferring = self._deferring
+        return bool(self._owed) or (deferring is not None and deferring.owes)
 
     def settle(self) -> int:
         """Run the updates the last decision owes; how many ran (0: none were owed).
@@ -359,12 +369,12 @@ class Interaction:
         it only once the next proposal has been made.
         """
         owed, self._owed = self._owed, 0
-        learner = self.learner
-        if not isinstance(learner, DefersRounds):
+        deferring = self._deferring
+        if deferring is None:
             return owed
-        surprises = learner.surprise_owed
-        if owed or surprises:
-            learner.catch_up(owed)
+        surprises = deferring.surprise_owed
+        if owed or deferring.owes:
+            deferring.catch_up(owed)
         return owed + surprises
 
     def step(self, supervisor: Supervisor | None) -> StepRecord:

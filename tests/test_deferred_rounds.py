@@ -14,7 +14,7 @@ from app.engine import Interaction, StepRecord
 from app.engine import run as run_steps
 from app.learner import make_learner
 from app.learner.base import as_input
-from app.learner.linear import tree_led
+from app.learner.linear import refit, tree_led
 from app.learner.sparc import SparcLearner
 from app.sim import ChildEnv
 from app.supervisor import ImperfectSupervisor, ScriptedSupervisor
@@ -128,11 +128,13 @@ def test_surprise_updates_run_before_a_proposal_of_the_networks() -> None:
 
 
 class Eager(SparcLearner):
-    """The schedule before surprise updates could wait (its code as it was): they run inside the
-    decision, before the next proposal, which then takes the networks' guess at its input."""
+    """The schedule before surprise updates could wait (its code as it was): they and the linear
+    path's refit run inside the decision, before the next proposal, which then takes the networks'
+    guess at its input."""
 
     def learn_urgent(self, obs: Any, executed_action: int) -> int:
         extra, regular = self._keep(obs, executed_action)
+        refit(self)
         if extra:
             with torch.no_grad():
                 self._only_new = self._prior > 0
@@ -178,19 +180,17 @@ def test_waiting_surprise_updates_change_nothing_bit_for_bit(profile: str, pretr
     assert lazy_inter.learner.surprises == eager_inter.learner.surprises  # type: ignore[attr-defined]
 
 
-def test_a_learner_saved_with_updates_waiting_continues_bit_for_bit() -> None:
+def test_a_learner_saved_with_updates_waiting_runs_them_first() -> None:
     a = interaction()
     supervised(a, 20, settle_p=1.0)
     _overridden(a)
-    a.propose()
     assert a.learner.surprise_owed  # type: ignore[attr-defined]
+    before = a.learner.updates  # type: ignore[attr-defined]
     b = interaction(seed=99)
     b.learner.load_state_dict(a.learner.state_dict())
-    assert b.learner.surprise_owed == a.learner.surprise_owed  # type: ignore[attr-defined]
-    a.learner.catch_up(0), b.learner.catch_up(0)  # type: ignore[attr-defined]
+    assert a.learner.surprise_owed == 0 == b.learner.surprise_owed  # type: ignore[attr-defined]
+    assert a.learner.updates == before + a.learner.config.surprise_updates  # type: ignore[attr-defined]
     assert same_learner(a, b)
-    # ...and the networks' guess at the pending proposal's input, taken after the updates.
-    assert a.learner._cache is not None and a.learner._cache == b.learner._cache  # type: ignore[attr-defined]
 
 
 def test_inline_rounds_are_the_learners_own_learn() -> None:

@@ -49,7 +49,7 @@ from app.learner.adapt import (
 )
 from app.learner.base import as_input, seeded_generator
 from app.learner.ensemble import N_INPUTS, Ensemble
-from app.learner.linear import LinearPath, follow, propose, tree_led
+from app.learner.linear import LinearPath, follow, propose, refit, tree_led
 from app.learner.settings import PriorSettings, SparcConfig
 from app.learner.tree import load_tree_state, tree_state
 
@@ -120,6 +120,8 @@ class SparcLearner:
         # proposal, whose networks' guess is taken once they have run (``_pay``; docs/scaling.md).
         self._surprise_owed = 0
         self._guess_owed: torch.Tensor | None = None
+        self._fit_owed: tuple[int, int] | None = None
+        """The linear path's refit after the last decision, (first, decisions), until it runs (``refit``)."""
         # The first ``_prior`` decisions of the replay came from earlier children (as_prior).
         self._prior = 0
         self._prior_strength = 0.0
@@ -142,7 +144,7 @@ class SparcLearner:
         the members disagree as well as when each of them is unsure.
         """
         x = as_input(obs)
-        if self._surprise_owed:
+        if self._surprise_owed or self._fit_owed:
             tree = tree_led(self, x)
             if tree is not None:  # the networks play no part in it: their updates can wait
                 self._cache, self._guess_owed = None, x
@@ -358,7 +360,9 @@ class SparcLearner:
     # -- save and restore --------------------------------------------------------------------
 
     def state_dict(self) -> dict[str, Any]:
-        """Weights, Adam's moments and step count, every past decision, input statistics, RNG."""
+        """Weights, Adam's moments and step count, every past decision, input statistics, RNG
+        (after what waits has run: it would run before anything else reads them)."""
+        self.pay_owed()
         n = self.decisions
         return {
             "name": self.name,
@@ -377,10 +381,6 @@ class SparcLearner:
             "prior": {"decisions": self._prior, "strength": self._prior_strength},
             "linear": self._linear.state_dict(),
             "tree": tree_state(self),
-            "owed": {
-                "surprise": self._surprise_owed,
-                "guess": None if self._guess_owed is None else self._guess_owed.tolist(),
-            },
         }
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
@@ -414,10 +414,6 @@ class SparcLearner:
         self._prior_strength = float(prior.get("strength", 0.0))
         self._linear.load_state_dict(state.get("linear"))
         load_tree_state(self, state.get("tree"))  # absent: saved before the tree, regrown when due
-        owed = state.get("owed") or {}  # absent: saved before surprise updates could wait
-        self._surprise_owed = int(owed.get("surprise", 0))
-        guess = owed.get("guess")
-        self._guess_owed = None if guess is None else torch.tensor(guess, dtype=torch.float32)
 
     # -- deferred regular rounds (issue 15, docs/scaling.md) ----------------------------------
 
@@ -441,6 +437,11 @@ class SparcLearner:
         """Surprise updates waiting because the tree made the next proposal (:meth:`catch_up` runs them)."""
         return self._surprise_owed
 
+    @property
+    def owes(self) -> bool:
+        """Whether work waits for :meth:`catch_up`: surprise updates or the linear path's refit."""
+        return bool(self._surprise_owed or self._fit_owed)
+
     def pay_owed(self) -> None:
         """Run the surprise updates owed now, then take the networks' guess at the input of the
         proposal made meanwhile (every method that changes or reads the networks calls it first)."""
@@ -455,6 +456,7 @@ class SparcLearner:
         if x is not None:
             action, confidence = _winner(self._mean_probabilities(x))
             self._cache = (x.tolist(), action, confidence)
+        refit(self)
 
     def catch_up(self, updates: int) -> None:
         """Run the surprise updates owed, then ``updates`` regular updates owed by :meth:`learn_urgent`."""

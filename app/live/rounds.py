@@ -43,6 +43,6 @@ def settle(live: HasInteraction) -> int:
 
 def settle_later(executor: Executor, live: HasInteraction) -> None:
     """Queue the owed round (if any) on ``executor``: call it after the next proposal is kept."""
-    if live.interaction.owed:
+    if live.interaction.owes:
         with contextlib.suppress(RuntimeError):  # the executor is shutting down: decide() settles
             executor.submit(settle, live)
