@@ -4,7 +4,6 @@ in an order that is a pure function of the log (resume and checkpoints stay bit-
 from __future__ import annotations
 
 import random
-from typing import Any
 
 import pytest
 import torch
@@ -14,10 +13,11 @@ from app.engine import Interaction, StepRecord
 from app.engine import run as run_steps
 from app.learner import make_learner
 from app.learner.base import as_input
-from app.learner.linear import refit, tree_led
+from app.learner.linear import tree_led
 from app.learner.sparc import SparcLearner
 from app.sim import ChildEnv
 from app.supervisor import ImperfectSupervisor, ScriptedSupervisor
+from bench.young import InsideDecision
 
 
 def interaction(seed: int = 3, *, defer: bool = True) -> Interaction:
@@ -127,23 +127,6 @@ def test_surprise_updates_run_before_a_proposal_of_the_networks() -> None:
     assert learner.updates == before + owed  # type: ignore[attr-defined]
 
 
-class Eager(SparcLearner):
-    """The schedule before surprise updates could wait (its code as it was): they and the linear
-    path's refit run inside the decision, before the next proposal, which then takes the networks'
-    guess at its input."""
-
-    def learn_urgent(self, obs: Any, executed_action: int) -> int:
-        extra, regular = self._keep(obs, executed_action)
-        refit(self)
-        if extra:
-            with torch.no_grad():
-                self._only_new = self._prior > 0
-                for _ in range(extra):
-                    self._update()
-            self._only_new = False
-        return regular
-
-
 def _pretrained(learner: SparcLearner) -> SparcLearner:
     """``learner`` after 150 decisions of another child, as ``sparc retrain`` leaves it."""
     run_steps(ChildEnv("high"), learner, ScriptedSupervisor(0.9, 0.9), 150, seed=8)
@@ -173,11 +156,11 @@ def test_waiting_surprise_updates_change_nothing_bit_for_bit(profile: str, pretr
         return records, inter, waited
 
     lazy, lazy_inter, waited = run(make_learner("sparc", seed=5))  # type: ignore[arg-type]
-    eager, eager_inter, _ = run(Eager(seed=5))
+    inside, inside_inter, _ = run(InsideDecision(seed=5))
     assert waited > 5  # the tree led often enough for the comparison to mean something
-    assert lazy == eager
-    assert same_learner(lazy_inter, eager_inter)
-    assert lazy_inter.learner.surprises == eager_inter.learner.surprises  # type: ignore[attr-defined]
+    assert lazy == inside
+    assert same_learner(lazy_inter, inside_inter)
+    assert lazy_inter.learner.surprises == inside_inter.learner.surprises  # type: ignore[attr-defined]
 
 
 def test_a_learner_saved_with_updates_waiting_runs_them_first() -> None:

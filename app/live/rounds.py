@@ -1,24 +1,33 @@
-"""The learner's deferred regular rounds: run after a decision's response, off its critical path.
+"""The learner's deferred rounds: run after a decision's response, off its critical path, when idle.
 
 A decision's response waits only for what the next proposal needs (``docs/scaling.md``): the
 surprise updates run before the next proposal (unless the tree makes it: then they wait too);
-what the decision owes runs here, on a worker thread, under the session's lock, once the next
-proposal is made and committed. If the next decision comes first,
-:meth:`~app.engine.Interaction.decide` runs the owed round itself before anything else: the order
-of updates is the same either way (a pure function of the log), so resume stays bit-exact and a
-proposal is at most one regular round behind.
+what the decision owes runs here once the next proposal is made and committed. If the next
+decision comes first, :meth:`~app.engine.Interaction.decide` runs the owed round itself before
+anything else: the order of updates is the same either way (a pure function of the log), so resume
+stays bit-exact and a proposal is at most one regular round behind.
+
+The owed rounds run on a thread of their own, the :class:`Settler`, and only while no decision is
+queued or running on the live workers (or once one has waited ``patience_s``): a decision never
+queues behind another session's catch-up, nor shares the interpreter with one it could have
+waited out. Work that waits is bounded: at most one decision's worth per session, which that
+session's next decision runs first if it is still owed.
 """
 
 from __future__ import annotations
 
 import contextlib
 import logging
-from concurrent.futures import Executor
+import queue
+import threading
 from typing import Protocol
 
 from app.engine import Interaction
 
 log = logging.getLogger(__name__)
+
+#: The longest an owed round waits for the live workers to be idle before it runs anyway (s).
+PATIENCE_S = 0.05
 
 
 class HasInteraction(Protocol):
@@ -32,17 +41,66 @@ class HasInteraction(Protocol):
 
 
 def settle(live: HasInteraction) -> int:
-    """Run the regular updates the session's last decision owes (under its lock); how many ran."""
+    """Run the updates the session's last decision owes (under its lock); how many ran."""
     try:
         with live.lock:
             return live.interaction.settle()
-    except Exception:  # a broken learner must not take the worker down; the next decision retries
+    except Exception:  # a broken learner must not take the thread down; the next decision retries
         log.exception("deferred learning round failed")
         return 0
 
 
-def settle_later(executor: Executor, live: HasInteraction) -> None:
-    """Queue the owed round (if any) on ``executor``: call it after the next proposal is kept."""
-    if live.interaction.owes:
-        with contextlib.suppress(RuntimeError):  # the executor is shutting down: decide() settles
-            executor.submit(settle, live)
+class Settler:
+    """A thread that runs sessions' owed rounds while the live workers are idle.
+
+    The live service counts each job of its workers from the moment it is queued until it ends
+    (:meth:`start_job`, :meth:`end_job`); :meth:`later` queues a session whose decision owes a round.
+    """
+
+    def __init__(self, *, patience_s: float = PATIENCE_S, name: str = "sparc-settle") -> None:
+        self.patience_s = patience_s
+        self._queue: queue.SimpleQueue[HasInteraction | None] = queue.SimpleQueue()  # None: stop
+        self._idle = threading.Condition()
+        self._jobs = 0
+        """Live workers' jobs queued or running (guarded by ``_idle``)."""
+        self._closed = False
+        self.settled = 0
+        """Owed rounds this thread ran (for tests and benchmarks)."""
+        self._thread = threading.Thread(target=self._run, name=name, daemon=True)
+        self._thread.start()
+
+    def start_job(self) -> None:
+        """A job was queued on the live workers."""
+        with self._idle:
+            self._jobs += 1
+
+    def end_job(self) -> None:
+        """A job of the live workers ended (or was never run)."""
+        with self._idle:
+            self._jobs -= 1
+            if not self._jobs:
+                self._idle.notify()
+
+    def later(self, live: HasInteraction) -> None:
+        """Run the session's owed round (if any) when the workers are idle; after the next proposal."""
+        if live.interaction.owes and not self._closed:
+            self._queue.put(live)
+
+    def close(self) -> None:
+        """Stop the thread; rounds still queued are left to the sessions' next decisions."""
+        self._closed = True
+        self._queue.put(None)
+        with self._idle:
+            self._idle.notify()
+        self._thread.join()
+
+    def _run(self) -> None:
+        while True:
+            live = self._queue.get()
+            if live is None or self._closed:
+                return
+            with self._idle:
+                self._idle.wait_for(lambda: not self._jobs or self._closed, timeout=self.patience_s)
+            if self._closed:
+                return
+            self.settled += settle(live) > 0

@@ -27,7 +27,7 @@ from app.live.clock import Clock, SystemClock
 from app.live.errors import Conflict, InvalidRequest
 from app.live.loading import rebuild
 from app.live.registry import Registry
-from app.live.rounds import settle_later
+from app.live.rounds import Settler
 from app.live.session import Exclusion, LiveSession, Outcome, PendingProposal, judge_repeat, step_of
 from app.live.snapshot import Snapshot
 from app.live.timer import DeadlineTimer
@@ -71,6 +71,8 @@ class LiveService:
         self.history_steps = history_steps
         self.registry = Registry()
         self._executor = ThreadPoolExecutor(max_workers=workers, thread_name_prefix="sparc-live")
+        self.settler = Settler()
+        """Runs the learner's owed rounds while the workers are idle (``app/live/rounds.py``)."""
         self._timer = DeadlineTimer(self.clock, self._on_due)
 
     # == lifecycle ================================================================================
@@ -79,16 +81,25 @@ class LiveService:
         """Start the deadline timer and reload the sessions that were running (in the background)."""
         self._timer.start()
         for info in self.store.list_sessions(status=Status.RUNNING):
-            self._executor.submit(self._warm, info.id)
+            self.submit(self._warm, info.id)
 
     def submit(self, fn: Callable[..., T], /, *args: Any, **kwargs: Any) -> Future[T]:
         """Run ``fn`` on one of the live workers (the web layer's one hop per decision)."""
-        return self._executor.submit(fn, *args, **kwargs)
+        settler = self.settler
+        settler.start_job()  # the owed rounds wait until it ends
+        try:
+            future = self._executor.submit(fn, *args, **kwargs)
+        except BaseException:
+            settler.end_job()
+            raise
+        future.add_done_callback(lambda _f: settler.end_job())
+        return future
 
     def stop(self) -> None:
         """Stop the timer and the workers, close every event stream."""
         self._timer.stop()
         self._executor.shutdown(wait=True, cancel_futures=True)
+        self.settler.close()
         self.broker.close()
 
     # == reads ====================================================================================
@@ -326,7 +337,7 @@ class LiveService:
         self._publish(live, "step", (record, live.info if self.broker.subscribers(live.id) else live.stored))
         self._publish(live, "proposal", next_proposal)
         self._schedule(live.id, next_proposal)
-        settle_later(self._executor, live)  # the learner's regular round, after the response
+        self.settler.later(live)  # what the learner owes, after the response, when the workers are idle
         return outcome
 
     def _expire(self, live: LiveSession) -> int:
@@ -391,7 +402,7 @@ class LiveService:
                 self._propose(live, live.proposal)
             elif live.status is Status.RUNNING:
                 self._schedule(live.id, live.proposal)
-        settle_later(self._executor, live)
+        self.settler.later(live)
         return live
 
     def _warm(self, session_id: str) -> None:
@@ -402,7 +413,7 @@ class LiveService:
 
     def _on_due(self, session_id: str) -> None:
         with contextlib.suppress(RuntimeError):  # the executor is shutting down
-            self._executor.submit(self._expire_one, session_id)
+            self.submit(self._expire_one, session_id)
 
     def _expire_one(self, session_id: str) -> None:
         try:

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import threading
+import time
 from collections.abc import Callable
 
 import torch
@@ -57,3 +59,57 @@ def test_a_session_stored_before_keeps_learning_inline(make_live: Callable[..., 
         live = service.registry.get(sid)
         assert live is not None and live.interaction.owed == 0 and not live.interaction.defers
     assert not service.get(sid).spec.deferred_rounds
+
+
+def _owing(service: LiveService) -> str:
+    """A sparc session whose last decision (an override: a surprise) owes learner work."""
+    sid = service.create(spec(learner="sparc", countdown_s=None)).id
+    for _ in range(12):
+        p = service.proposal(sid)
+        service.decide(sid, p.proposal_id, OTHER[int(p.action or 0)])
+    return sid
+
+
+def _until(condition: Callable[[], bool], timeout_s: float = 10.0) -> bool:
+    deadline = time.monotonic() + timeout_s
+    while not condition():
+        if time.monotonic() > deadline:
+            return False
+        time.sleep(0.005)
+    return True
+
+
+def test_the_owed_round_runs_on_its_own_thread_once_the_workers_are_idle(
+    make_live: Callable[..., LiveService],
+) -> None:
+    service = make_live()
+    service.settler.patience_s = 60.0  # never "too long" here: only idleness lets it run
+    gate = threading.Event()
+    try:
+        job = service.submit(gate.wait)  # a decision of another session, say, still running
+        sid = _owing(service)
+        live = service.registry.get(sid)
+        assert live is not None
+        time.sleep(0.2)
+        assert live.interaction.owes  # it waits for the workers
+    finally:
+        gate.set()  # (also if it failed: stopping the service waits for the job)
+    job.result(timeout=10)
+    assert _until(lambda: not live.interaction.owes)  # ...and runs once they are idle
+    assert service.settler.settled >= 1
+
+
+def test_an_owed_round_waits_for_busy_workers_no_longer_than_its_patience(
+    make_live: Callable[..., LiveService],
+) -> None:
+    service = make_live()
+    service.settler.patience_s = 0.05
+    gate = threading.Event()
+    try:
+        service.submit(gate.wait)  # the workers never go idle
+        sid = _owing(service)
+        live = service.registry.get(sid)
+        assert live is not None
+        assert _until(lambda: not live.interaction.owes)
+    finally:
+        gate.set()
