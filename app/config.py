@@ -33,12 +33,13 @@ class Settings(BaseSettings):
     history_steps: int = Field(default=400, ge=10, le=100_000)
     """How many recent steps a live page's first snapshot carries for its charts."""
     decision_workers: int = Field(default=DECISION_WORKERS, ge=1, le=256)
-    """Threads that run decisions, time-outs and the deferred replay rounds, and reload running
+    """Threads that run decisions and time-outs, and reload running
     sessions at start (other requests run in FastAPI's own thread pool; torch and database work
     never run on the event loop). A decision holds the GIL most of its time, so more threads only
     share it: 2 had shorter tails and more throughput than 4 or 8 (``docs/scaling.md``, "How many
     live workers"); 1 did as well again here, but there a decision waiting for its commit's fsync holds
-    the next one (on a slow disk, at most one decision per fsync: no group commits)."""
+    the next one (on a slow disk, at most one decision per fsync: no group commits). The learner's
+    deferred rounds run on a thread of their own while these are idle (``app/live/rounds.py``)."""
     access_log: bool = False
     """One log line per request (uvicorn's access log); off by default: it costs CPU per decision."""
     fast_decisions: bool = True
