@@ -28,7 +28,7 @@ from typing import Any, Protocol, runtime_checkable
 import numpy as np
 
 from app.domain import N_ACTIONS, Action, Condition, Decision, DecisionKind, Proposal
-from app.learner.base import Forgets, Learner
+from app.learner.base import DefersRounds, Forgets, Learner
 
 State = tuple[float, float, float]
 
@@ -100,27 +100,6 @@ class StepRecord:
     excluded_before_step: int | None = None
     """The step that was pending when this one was excluded: the learner forgot it just before
     learning from that step (resume replays the forgetting at the same point)."""
-
-
-@runtime_checkable
-class DefersRounds(Protocol):
-    """A learner whose regular replay rounds may run after the next proposal (``docs/scaling.md``).
-
-    ``learn_urgent`` keeps the decision and takes what the next proposal needs (the surprise
-    updates, at the latest when the next proposal is made: ``surprise_owed`` counts those that
-    wait because that proposal does not need them); it returns the regular updates it owes.
-    ``catch_up`` runs what is owed: the waiting surprise updates first, then the regular ones.
-    """
-
-    def learn_urgent(self, obs: np.ndarray, executed_action: int) -> int: ...
-
-    @property
-    def surprise_owed(self) -> int: ...
-
-    @property
-    def owes(self) -> bool: ...
-
-    def catch_up(self, updates: int) -> None: ...
 
 
 def _as_state(obs: Any) -> State:

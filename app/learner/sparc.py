@@ -31,7 +31,6 @@ numbers. The passes are torch ops under ``torch.no_grad()``, checked against aut
 from __future__ import annotations
 
 import math
-from dataclasses import asdict
 from typing import Any
 
 import numpy as np
@@ -39,7 +38,6 @@ import torch
 
 from app.domain import N_ACTIONS, Proposal
 from app.learner.adapt import (
-    change_state,
     load_change_state,
     mark_prior,
     restart_watch,
@@ -50,8 +48,9 @@ from app.learner.adapt import (
 from app.learner.base import as_input, seeded_generator
 from app.learner.ensemble import N_INPUTS, Ensemble
 from app.learner.linear import LinearPath, follow, propose, refit, tree_led
+from app.learner.saved import restore, state_of
 from app.learner.settings import PriorSettings, SparcConfig
-from app.learner.tree import load_tree_state, tree_state
+from app.learner.tree import load_tree_state
 
 #: Adam updates right after a decision is forgotten (``SparcLearner.forget``): the best of 0, 8,
 #: 32 and 64 in ``bench/assist.py`` (``docs/supervision.md``).
@@ -363,57 +362,11 @@ class SparcLearner:
         """Weights, Adam's moments and step count, every past decision, input statistics, RNG
         (after what waits has run: it would run before anything else reads them)."""
         self.pay_owed()
-        n = self.decisions
-        return {
-            "name": self.name,
-            "config": asdict(self.config),
-            "seed": self.seed,
-            "params": self.net.flat.clone(),
-            "adam": {"m": self._m.clone(), "v": self._v.clone(), "step": self.updates},
-            "replay": {
-                "obs": self._replay[:n, :N_INPUTS].clone(),
-                "actions": self._replay[:n, N_INPUTS:].argmax(dim=1),
-            },
-            "inputs": {"count": self._seen, "mean": list(self._mean), "m2": list(self._m2)},
-            "surprises": self.surprises,
-            "change": change_state(self),
-            "generator": self._generator.get_state(),
-            "prior": {"decisions": self._prior, "strength": self._prior_strength},
-            "linear": self._linear.state_dict(),
-            "tree": tree_state(self),
-        }
+        return state_of(self)
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
         """Restore what :meth:`state_dict` returned; later proposals and updates are bit-identical."""
-        if state.get("name") != self.name:
-            raise ValueError(f"not a {self.name} learner's state: {state.get('name')!r}")
-        self.config = SparcConfig(**state["config"])
-        self.seed = state["seed"]
-        self._build()
-        self.net.flat.copy_(state["params"])
-        self._m.copy_(state["adam"]["m"])
-        self._v.copy_(state["adam"]["v"])
-        self.updates = int(state["adam"]["step"])
-        obs, actions = state["replay"]["obs"], state["replay"]["actions"]
-        n = len(actions)
-        self._grow(max(256, 1 << max(0, n - 1).bit_length()))
-        self._replay[:n, :N_INPUTS] = obs
-        self._replay[:n, N_INPUTS:] = self._eye[actions.long()]
-        self.decisions = n
-        # The input statistics are those of every decision seen, kept even if the replay was cut.
-        self._seen = int(state["inputs"]["count"])
-        self._mean = [float(v) for v in state["inputs"]["mean"]]
-        self._m2 = [float(v) for v in state["inputs"]["m2"]]
-        if self.config.normalise and self._seen:
-            self._refresh_inputs()
-        self.surprises = int(state["surprises"])
-        load_change_state(self, state.get("change") or {"clock": n})  # absent: saved before
-        self._generator.set_state(state["generator"])
-        prior = state.get("prior") or {}  # absent from states saved before as_prior existed
-        self._prior = min(n, int(prior.get("decisions", 0)))
-        self._prior_strength = float(prior.get("strength", 0.0))
-        self._linear.load_state_dict(state.get("linear"))
-        load_tree_state(self, state.get("tree"))  # absent: saved before the tree, regrown when due
+        restore(self, state)
 
     # -- deferred regular rounds (issue 15, docs/scaling.md) ----------------------------------
 

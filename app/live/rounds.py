@@ -20,11 +20,14 @@ import contextlib
 import logging
 import queue
 import threading
-from typing import Protocol
+from collections.abc import Callable
+from concurrent.futures import Executor, Future
+from typing import Any, Protocol, TypeVar
 
 from app.engine import Interaction
 
 log = logging.getLogger(__name__)
+T = TypeVar("T")
 
 #: The longest an owed round waits for the live workers to be idle before it runs anyway (s).
 PATIENCE_S = 0.05
@@ -53,8 +56,8 @@ def settle(live: HasInteraction) -> int:
 class Settler:
     """A thread that runs sessions' owed rounds while the live workers are idle.
 
-    The live service counts each job of its workers from the moment it is queued until it ends
-    (:meth:`start_job`, :meth:`end_job`); :meth:`later` queues a session whose decision owes a round.
+    The live service queues its workers' jobs through :meth:`submit`, which counts each from the
+    moment it is queued until it ends; :meth:`later` queues a session whose decision owes a round.
     """
 
     def __init__(self, *, patience_s: float = PATIENCE_S, name: str = "sparc-settle") -> None:
@@ -69,13 +72,19 @@ class Settler:
         self._thread = threading.Thread(target=self._run, name=name, daemon=True)
         self._thread.start()
 
-    def start_job(self) -> None:
-        """A job was queued on the live workers."""
+    def submit(self, workers: Executor, fn: Callable[..., T], /, *args: Any, **kwargs: Any) -> Future[T]:
+        """Queue ``fn`` on the live workers, counted as their job from now until it ends."""
         with self._idle:
             self._jobs += 1
+        try:
+            future = workers.submit(fn, *args, **kwargs)
+        except BaseException:
+            self._end_job()
+            raise
+        future.add_done_callback(self._end_job)
+        return future
 
-    def end_job(self) -> None:
-        """A job of the live workers ended (or was never run)."""
+    def _end_job(self, _done: object = None) -> None:
         with self._idle:
             self._jobs -= 1
             if not self._jobs:

@@ -85,15 +85,7 @@ class LiveService:
 
     def submit(self, fn: Callable[..., T], /, *args: Any, **kwargs: Any) -> Future[T]:
         """Run ``fn`` on one of the live workers (the web layer's one hop per decision)."""
-        settler = self.settler
-        settler.start_job()  # the owed rounds wait until it ends
-        try:
-            future = self._executor.submit(fn, *args, **kwargs)
-        except BaseException:
-            settler.end_job()
-            raise
-        future.add_done_callback(lambda _f: settler.end_job())
-        return future
+        return self.settler.submit(self._executor, fn, *args, **kwargs)  # the owed rounds wait for it
 
     def stop(self) -> None:
         """Stop the timer and the workers, close every event stream."""
