@@ -115,8 +115,8 @@ class SparcLearner:
         self._low_np, self._span_np = self._low.numpy(), self._span.numpy()
         self._recent_columns = round((c.batch_size - 1) * c.recent_share)
         self._cache: tuple[list[float], int, float] | None = None
-        # Surprise updates put off while the tree makes the next proposal, and the input of that
-        # proposal, whose networks' guess is taken once they have run (``_pay``; docs/scaling.md).
+        # Put off while the tree makes the next proposal (``pay_owed``; docs/scaling.md): the surprise
+        # updates, that proposal's input (the networks' guess at it follows them), the linear refit.
         self._surprise_owed = 0
         self._guess_owed: torch.Tensor | None = None
         self._fit_owed: tuple[int, int] | None = None
@@ -396,8 +396,9 @@ class SparcLearner:
         return bool(self._surprise_owed or self._fit_owed)
 
     def pay_owed(self) -> None:
-        """Run the surprise updates owed now, then take the networks' guess at the input of the
-        proposal made meanwhile (every method that changes or reads the networks calls it first)."""
+        """Run what waits now: the surprise updates, then the networks' guess at the input of the
+        proposal made meanwhile, and the linear path's refit (every method that changes or reads
+        the networks or the linear path calls it first)."""
         extra, self._surprise_owed = self._surprise_owed, 0
         if extra:
             with torch.no_grad():
@@ -412,7 +413,7 @@ class SparcLearner:
         refit(self)
 
     def catch_up(self, updates: int) -> None:
-        """Run the surprise updates owed, then ``updates`` regular updates owed by :meth:`learn_urgent`."""
+        """Run what waits (:meth:`pay_owed`), then the ``updates`` regular ones :meth:`learn_urgent` owed."""
         self.pay_owed()
         with torch.no_grad():
             for _ in range(updates):
