@@ -66,6 +66,9 @@ class Settler:
         self._idle = threading.Condition()
         self._jobs = 0
         """Live workers' jobs queued or running (guarded by ``_idle``)."""
+        self._queued: set[int] = set()
+        """The sessions in the queue (by identity; guarded by ``_idle``): each is queued once, so a
+        server that is never idle holds at most one entry per live session."""
         self._closed = False
         self.settled = 0
         """Owed rounds this thread ran (for tests and benchmarks)."""
@@ -92,8 +95,18 @@ class Settler:
 
     def later(self, live: HasInteraction) -> None:
         """Run the session's owed round (if any) when the workers are idle; after the next proposal."""
-        if live.interaction.owes and not self._closed:
-            self._queue.put(live)
+        if not live.interaction.owes or self._closed:
+            return
+        with self._idle:
+            if id(live) in self._queued:
+                return  # its turn will settle whatever it owes by then
+            self._queued.add(id(live))
+        self._queue.put(live)
+
+    @property
+    def waiting(self) -> int:
+        """Entries in the queue of owed rounds, not yet taken up."""
+        return self._queue.qsize()
 
     def close(self) -> None:
         """Stop the thread; rounds still queued are left to the sessions' next decisions."""
@@ -109,6 +122,7 @@ class Settler:
             if live is None or self._closed:
                 return
             with self._idle:
+                self._queued.discard(id(live))  # owed again from now on: queued again
                 self._idle.wait_for(lambda: not self._jobs or self._closed, timeout=self.patience_s)
             if self._closed:
                 return

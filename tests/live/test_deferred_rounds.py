@@ -113,3 +113,23 @@ def test_an_owed_round_waits_for_busy_workers_no_longer_than_its_patience(
         assert _until(lambda: not live.interaction.owes)
     finally:
         gate.set()
+
+
+def test_a_session_waits_in_the_settlers_queue_once_however_often_it_owes(
+    make_live: Callable[..., LiveService],
+) -> None:
+    service = make_live()
+    service.settler.patience_s = 60.0
+    gate = threading.Event()
+    try:
+        service.submit(gate.wait)  # busy: nothing is taken up but the first
+        sids = [_owing(service) for _ in range(2)]
+        lives = [service.registry.get(sid) for sid in sids]
+        assert all(live is not None and live.interaction.owes for live in lives)
+        for _ in range(50):
+            for live in lives:
+                service.settler.later(live)  # type: ignore[arg-type]
+        assert service.settler.waiting <= 2  # not 100: a never-idle server's queue stays bounded
+    finally:
+        gate.set()
+    assert _until(lambda: not any(live.interaction.owes for live in lives if live is not None))
