@@ -59,6 +59,8 @@ class Scenario:
     seconds: float
     procs: int
     closed: bool = False
+    servers: int = 1
+    """Server processes with leases on one SQLite file (``bench.live_multi``), clients split over them."""
 
 
 FULL = (
@@ -69,6 +71,8 @@ FULL = (
     Scenario("sparc 200 × 1/s, 4 client processes", "sparc", 200, 1.0, 20.0, 4),
     Scenario("closed loop, 4 clients, random", "random", 4, 0.0, 8.0, 1, closed=True),
     Scenario("closed loop, 4 clients, sparc", "sparc", 4, 0.0, 8.0, 1, closed=True),
+    Scenario("closed loop, 4 clients, random, 2 server processes", "random", 4, 0.0, 8.0, 1, True, 2),
+    Scenario("closed loop, 4 clients, sparc, 2 server processes", "sparc", 4, 0.0, 8.0, 1, True, 2),
 )
 QUICK = (
     Scenario("sparc 5 × 4/s, 2 client processes", "sparc", 5, 4.0, 2.0, 2),
@@ -215,6 +219,8 @@ def run_scenario(
     sc: Scenario, folder: Path, *, split: bool, env: dict[str, str] | None = None, gil: bool = False
 ) -> Result:
     """One scenario on a fresh server in ``folder``."""
+    if sc.servers > 1:
+        return _multi(sc)
     with Server(folder, env=env) as server:
         _warm_up(server, [sc.learner])
         sessions = asyncio.run(create_sessions(server.url, sc.n, sc.learner, seed=7))
@@ -255,6 +261,17 @@ def run_scenario(
     )
 
 
+def _multi(sc: Scenario) -> Result:
+    """A closed loop over ``sc.servers`` processes on one SQLite file (no CPU split)."""
+    from bench.live_multi import closed_trace
+
+    trace, elapsed, cpu = closed_trace(sc.servers, sc.n, sc.learner, sc.seconds, sqlite=True)
+    per = 1000 / max(1, trace.decisions)
+    summary = _summary(trace.latencies_ms)
+    errors = trace.error_samples[:3]
+    return Result(sc.name, trace.decisions, trace.errors, errors, elapsed, summary, _summary([]), cpu * per)
+
+
 def markdown(results: list[Result]) -> str:
     """The results as two Markdown tables."""
     out = ["| load | decisions | errors | p50 | p90 | p99 | max | SSE p50 | SSE p99 | server CPU/decision |"]
@@ -286,7 +303,10 @@ INTRO = (
     "name. *Server CPU per decision*: the server process's user + system time over the run divided "
     "by the decisions; split below into the event loop's thread (its own CPU: the HTTP stack) and "
     "the other threads' CPU shared out by py-spy samples that are not waits (learner, storage, "
-    "serialisation, HTTP in the thread pool, the rest). The load generator shares the 2 cores."
+    "serialisation, HTTP in the thread pool, the rest). The load generator shares the 2 cores. "
+    "*2 server processes*: two `sparc serve` with leases on one SQLite file, whose writers take "
+    "turns (`app/store/between.py`), each driving the sessions its half of the clients created "
+    "there; CPU per decision is both servers'."
 )
 
 

@@ -1,9 +1,11 @@
-"""Several server processes on one PostgreSQL database (issue 15): the closed loop's rate with 1 and 2.
+"""Several server processes on one database (issue 15): the closed loop's rate with 1 and 2.
 
-    .venv/bin/python -m bench.live_multi [--seconds 8] [--clients 8] [--learner random sparc]
+    .venv/bin/python -m bench.live_multi [--seconds 8] [--clients 8] [--learner random sparc] [--sqlite]
 
 Each server is ``sparc serve`` with leases on (``SPARC_LEASE_S``), all on one fresh schema of the
-PostgreSQL database at 127.0.0.1:5432 (db ``test``, as ``tests/databases.py``). The clients are
+PostgreSQL database at 127.0.0.1:5432 (db ``test``, as ``tests/databases.py``), or with
+``--sqlite`` on one fresh SQLite file (WAL, ``synchronous=FULL``; the writers take turns,
+``app/store/between.py``). The clients are
 split evenly over the servers; each drives the sessions it created at its server (their owner)
 and decides again as soon as its answer arrives (``bench.live.closed_loop``). Decisions per
 second over all servers, and the servers' CPU per decision (user + system, ``/proc``).
@@ -41,9 +43,26 @@ def schema() -> Iterator[str]:
             conn.execute(f'DROP SCHEMA "{name}" CASCADE')
 
 
-def closed(n_servers: int, clients: int, learner: str, seconds: float) -> tuple[float, float, int]:
+@contextlib.contextmanager
+def sqlite_file(folder: str) -> Iterator[str]:
+    """One SQLite file's URL in ``folder``, shared by the servers."""
+    yield f"sqlite:///{Path(folder) / 'shared.db'}"
+
+
+def closed(
+    n_servers: int, clients: int, learner: str, seconds: float, *, sqlite: bool = False
+) -> tuple[float, float, int]:
     """(decisions/s, server CPU ms per decision, errors) with ``n_servers`` processes."""
-    with schema() as url, tempfile.TemporaryDirectory() as tmp, contextlib.ExitStack() as stack:
+    trace, elapsed, cpu = closed_trace(n_servers, clients, learner, seconds, sqlite=sqlite)
+    return trace.decisions / elapsed, 1000 * cpu / max(1, trace.decisions), trace.errors
+
+
+def closed_trace(
+    n_servers: int, clients: int, learner: str, seconds: float, *, sqlite: bool = False
+) -> tuple[Trace, float, float]:
+    """The closed loop over ``n_servers`` processes: all clients' trace, elapsed s, servers' CPU s."""
+    with tempfile.TemporaryDirectory() as tmp, contextlib.ExitStack() as stack:
+        url = stack.enter_context(sqlite_file(tmp) if sqlite else schema())
         servers = []
         for i in range(n_servers):
             folder = Path(tmp) / f"s{i}"
@@ -67,9 +86,13 @@ def closed(n_servers: int, clients: int, learner: str, seconds: float) -> tuple[
         runs = asyncio.run(all_loops())
         elapsed = time.perf_counter() - t0
         cpu = sum(s.cpu_s() for s in servers) - cpu0
-    decisions = sum(t.decisions for t, _ in runs)
-    errors = sum(t.errors for t, _ in runs)
-    return decisions / elapsed, 1000 * cpu / max(1, decisions), errors
+    merged = Trace()
+    for trace, _ in runs:
+        merged.latencies_ms += trace.latencies_ms
+        merged.decisions += trace.decisions
+        merged.errors += trace.errors
+        merged.error_samples += trace.error_samples[: 5 - len(merged.error_samples)]
+    return merged, elapsed, cpu
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -78,6 +101,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--clients", type=int, default=8)
     parser.add_argument("--learner", nargs="+", default=["random", "sparc"])
     parser.add_argument("--servers", type=int, nargs="+", default=[1, 2])
+    parser.add_argument("--sqlite", action="store_true", help="one SQLite file instead of PostgreSQL")
     args = parser.parse_args(argv)
     if args.seconds <= 0 or args.clients < 1 or min(args.servers) < 1:
         parser.error("--seconds, --clients and --servers must be positive")
@@ -86,7 +110,7 @@ def main(argv: list[str] | None = None) -> int:
     print("|---|---:|---:|---:|---:|---:|")
     for learner in args.learner:
         for n in args.servers:
-            rate, cpu, errors = closed(n, args.clients, learner, args.seconds)
+            rate, cpu, errors = closed(n, args.clients, learner, args.seconds, sqlite=args.sqlite)
             print(f"| {learner} | {n} | {args.clients} | {rate:.0f} | {cpu:.2f} ms | {errors} |", flush=True)
     print(f"load average after: {os.getloadavg()[0]:.2f}")
     return 0

@@ -25,6 +25,7 @@ from alembic.script import ScriptDirectory
 from sqlalchemy import create_engine, event, exc, inspect
 from sqlalchemy.engine import URL, Connection, Engine, make_url
 
+from app.store.between import TurnLock, turn_file
 from app.store.errors import IncompatibleDatabase, StorageUnavailable, StoreError
 
 DEFAULT_URL = "sqlite:///./data/sparc.db"
@@ -159,6 +160,11 @@ class Database:
                 f"the database file {self._file} was replaced while the server ran; nothing more is "
                 "stored until the server restarts on it"
             )
+
+    def turns(self) -> TurnLock | None:
+        """The lock by which writers of several processes take turns on this SQLite file
+        (``app/store/between.py``); ``None`` for another database, whose own locks queue them."""
+        return None if self._file is None or not TurnLock.available else TurnLock(turn_file(self._file))
 
     @property
     def is_sqlite(self) -> bool:

@@ -58,10 +58,12 @@ class Store(LogQueries, CheckpointStore):
     the checkpoint cache is :class:`~app.store.checkpoints.CheckpointStore`.
     """
 
-    def __init__(self, db: Database) -> None:
+    def __init__(self, db: Database, *, shared: bool = False) -> None:
+        """``shared``: other server processes write to this database too (leases on); on a SQLite
+        file this process's writes then take turns with theirs (``app/store/between.py``)."""
         self.db = db
         db.check_file()  # remember which file this is: one deleted or replaced later is noticed
-        self._writer = Writer(db.writer, before_commit=db.check_file)
+        self._writer = Writer(db.writer, before_commit=db.check_file, turns=db.turns() if shared else None)
         self.accounts = Accounts(db, self._writer)
         self.studies = Studies(db, self._writer)
         """Users, tokens, browser sessions and sign-in links (the same writer)."""

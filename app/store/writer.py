@@ -12,6 +12,10 @@ nothing is queued or being committed, so there is no group to join, and the two 
 for each of its transactions, and the same connection: still one writer at a time, one
 connection, and never ahead of a write queued before it.
 
+**Several processes on one SQLite file** (leases on, ``docs/scaling.md``): each transaction is
+also held inside the file's turn lock (``app/store/between.py``), so the processes' writers queue
+in the kernel instead of sleeping in SQLite's busy handler.
+
 No savepoint per job (they cost about a quarter of an append: ``docs/scaling.md``): when a job of
 a group fails, or the group's commit does, the whole transaction is rolled back and every job of
 the group is run again in a transaction of its own, in the same order. So one bad job fails alone
@@ -28,11 +32,13 @@ import queue
 import threading
 from collections.abc import Callable
 from concurrent.futures import Future
+from contextlib import AbstractContextManager, nullcontext
 from dataclasses import dataclass, field
 from typing import Any, TypeVar
 
 from sqlalchemy.engine import Connection, Engine
 
+from app.store.between import TurnLock
 from app.store.database import translate_errors
 from app.store.errors import StoreError
 
@@ -58,11 +64,19 @@ class Writer:
     itself when it finds the writer idle; one transaction at a time, each thread's writes in order."""
 
     def __init__(
-        self, engine: Engine, *, name: str = "sparc-writer", before_commit: Callable[[], None] | None = None
+        self,
+        engine: Engine,
+        *,
+        name: str = "sparc-writer",
+        before_commit: Callable[[], None] | None = None,
+        turns: TurnLock | None = None,
     ) -> None:
         self._engine = engine
         self._before_commit = before_commit
         """Called inside each transaction just before its commit; raising rolls the batch back."""
+        self._turns: AbstractContextManager[object] = turns if turns is not None else nullcontext()
+        """Held around each transaction: with other processes on one SQLite file, their turn to
+        write (``app/store/between.py``); else nothing."""
         self._queue: queue.SimpleQueue[Any] = queue.SimpleQueue()
         self._closed = False
         self._lock = threading.Lock()
@@ -116,6 +130,8 @@ class Writer:
             self._closed = True
             self._queue.put(_STOP)
         self._thread.join()
+        if isinstance(self._turns, TurnLock):
+            self._turns.close()
 
     # -- the thread ----------------------------------------------------------------------------
 
@@ -153,7 +169,7 @@ class Writer:
             self._alone(batch[0])
             return
         try:
-            with translate_errors(batch[0].what):
+            with self._turns, translate_errors(batch[0].what):
                 conn = self._connection()
                 with conn.begin():
                     results = [job.run(conn) for job in batch]
@@ -173,7 +189,7 @@ class Writer:
     def _alone(self, job: _Job) -> None:
         """One job in its own transaction; its future gets the result once committed, or the error."""
         try:
-            with translate_errors(job.what):
+            with self._turns, translate_errors(job.what):
                 conn = self._connection()
                 with conn.begin():
                     result = job.run(conn)

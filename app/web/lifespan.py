@@ -46,7 +46,8 @@ def _start(settings: Settings, clock: Clock | None) -> Services:
     db.check_compatible()
     if not db.is_up_to_date():
         db.upgrade()
-    store = Store(db)
+    # With leases, other server processes write to this database too: take turns on a SQLite file.
+    store = Store(db, shared=settings.lease_s is not None)
     broker = Broker()
     clock = clock or SystemClock()
     leased: dict[str, Any] = {}

@@ -1,4 +1,4 @@
-"""bench.live_load: how a py-spy record becomes the CPU split, and a tiny load on a real server."""
+"""bench.live_load: how a py-spy record becomes the CPU split, and tiny loads on real servers."""
 
 from __future__ import annotations
 
@@ -6,7 +6,7 @@ from pathlib import Path
 
 import pytest
 
-from bench.live_load import QUICK, cpu_parts, markdown, part_of, run_scenario, split_of
+from bench.live_load import QUICK, Scenario, cpu_parts, markdown, part_of, run_scenario, split_of
 
 LOOP = "_run_module_as_main (<frozen runpy>:198);Runner.run (asyncio/runners.py:118)"
 WORKER = "Thread._bootstrap (threading.py:1002);WorkerThread.run (anyio/_backends/_asyncio.py:1124)"
@@ -44,3 +44,15 @@ def test_a_quick_paced_load_on_a_real_server(tmp_path: Path) -> None:
     assert result.rtt["n"] == result.decisions and result.server_cpu_ms_per_decision > 0
     assert result.sse["n"] > 0  # the followed sessions' proposals arrived by SSE
     assert "sparc 5 × 4/s" in markdown([result])
+
+
+@pytest.mark.slow
+def test_a_closed_loop_over_two_server_processes_on_one_sqlite_file(tmp_path: Path) -> None:
+    scenario = Scenario(
+        "closed loop, 2 clients, random, 2 server processes", "random", 2, 0.0, 1.5, 1, True, 2
+    )
+    result = run_scenario(scenario, tmp_path, split=False)
+    # Each client drove the sessions it created at its own server, and none was refused.
+    assert result.errors == 0 and result.decisions > 20
+    assert result.rtt["n"] == result.decisions and result.server_cpu_ms_per_decision > 0
+    assert "2 server processes (" in markdown([result])

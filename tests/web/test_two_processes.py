@@ -1,6 +1,6 @@
-"""Two server processes on one PostgreSQL database: each live session is driven by exactly one of
-them, and the sessions of one killed with SIGKILL are taken over by the other with no acknowledged
-decision lost (issue 15, ``docs/scaling.md``)."""
+"""Two server processes on one database (PostgreSQL, or one SQLite file whose writers take turns):
+each live session is driven by exactly one of them, and the sessions of one killed with SIGKILL are
+taken over by the other with no acknowledged decision lost (issue 15, ``docs/scaling.md``)."""
 
 from __future__ import annotations
 
@@ -72,15 +72,14 @@ def decide(http: httpx.Client, url: str, sid: str, proposal: dict, i: int) -> ht
 
 
 @pytest.mark.slow
-@pytest.mark.postgres
 def test_sessions_of_a_killed_process_are_taken_over_with_no_acknowledged_decision_lost(
-    pg_schema_url: str,
+    database_url: str,
 ) -> None:
-    token = add_user(Settings(database_url=pg_schema_url), "script", role="trainee")
+    token = add_user(Settings(database_url=database_url), "script", role="trainee")
     with (
         httpx.Client(headers=bearer(token), timeout=30) as http,
-        server(pg_schema_url, "a") as (url_a, proc_a),
-        server(pg_schema_url, "b") as (url_b, _proc_b),
+        server(database_url, "a") as (url_a, proc_a),
+        server(database_url, "b") as (url_b, _proc_b),
     ):
         sessions = {}  # session id -> (its server's url, its pending proposal, acknowledged steps)
         for url in (url_a, url_a, url_a, url_b):
@@ -116,7 +115,7 @@ def test_sessions_of_a_killed_process_are_taken_over_with_no_acknowledged_decisi
                 assert r.status_code == 200, r.text
                 entry[1], entry[2] = r.json()["next_proposal"], entry[2] + 1
 
-    store = Store(open_database(pg_schema_url))
+    store = Store(open_database(database_url))
     try:
         for sid, entry in sessions.items():
             steps = [s.step for s in store.steps(sid)]
