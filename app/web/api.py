@@ -20,9 +20,9 @@ from pydantic import BaseModel
 from app.domain import Permission
 from app.live.errors import InvalidRequest
 from app.live.service import LiveService
-from app.live.session import Outcome
 from app.sessions.export import export_bytes
 from app.web.account_schemas import MeOut, UserOut
+from app.web.answers import decision_json
 from app.web.auth import UserDep, allow, api_user
 from app.web.coaching_views import coach_default
 from app.web.deps import AccountsDep, LiveDep, SettingsDep, StoreDep
@@ -138,15 +138,6 @@ def run_decision(live: LiveService, session_id: str, body: DecisionIn, decided_b
         decided_by=decided_by,
     )
     return Response(decision_json(outcome), media_type="application/json")
-
-
-def decision_json(outcome: Outcome) -> str:
-    """``DecisionOut.of(outcome)``'s JSON, without building the combined model: the step's object
-    with ``next_proposal`` added, as pydantic writes it (tested equal; about 15 µs less)."""
-    step = StepOut.model_validate(outcome.step).model_dump_json()
-    nxt = outcome.next_proposal
-    proposal = "null" if nxt is None else ProposalOut.model_validate(nxt).model_dump_json()
-    return f'{step[:-1]},"next_proposal":{proposal}}}'
 
 
 @router.post("/sessions/{session_id}/pause", response_model=SessionOut, dependencies=SUPERVISE)
