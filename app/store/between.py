@@ -12,7 +12,11 @@ It only orders the writers; SQLite's lock stays what keeps the file consistent (
 not take turns, such as a CLI command, still waits in the busy handler and is still correct). Each
 transaction still commits with ``synchronous=FULL`` before its decisions are acknowledged. The
 kernel lets go of a ``flock`` when its holder's process dies, SIGKILL included, so a killed
-server never leaves the others waiting.
+server never leaves the others waiting. A process that is *stopped* in the middle of a transaction
+(SIGSTOP, a debugger, a paused VM) holds the others' writes until it goes on or dies, as SQLite's
+own lock would, but without the busy handler's error after ``BUSY_TIMEOUT_MS``: a bounded wait
+(trying without blocking, sleeping in between) cost the two-process closed loop a quarter of its
+``sparc`` rate, so the wait blocks (``docs/scaling.md``, section 3).
 """
 
 from __future__ import annotations
