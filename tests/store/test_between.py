@@ -36,13 +36,9 @@ HOLDER = textwrap.dedent(
 
 
 @pytest.fixture
-def db(tmp_path: Path) -> Iterator[Database]:
-    database = open_database(f"sqlite:///{tmp_path / 'sparc.db'}")
-    database.upgrade()
-    try:
-        yield database
-    finally:
-        database.dispose()
+def db(sqlite_db: Database) -> Database:
+    """A migrated SQLite file (``tests/databases.py``)."""
+    return sqlite_db
 
 
 @contextmanager
