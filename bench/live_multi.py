@@ -43,12 +43,6 @@ def schema() -> Iterator[str]:
             conn.execute(f'DROP SCHEMA "{name}" CASCADE')
 
 
-@contextlib.contextmanager
-def sqlite_file(folder: str) -> Iterator[str]:
-    """One SQLite file's URL in ``folder``, shared by the servers."""
-    yield f"sqlite:///{Path(folder) / 'shared.db'}"
-
-
 def closed(
     n_servers: int, clients: int, learner: str, seconds: float, *, sqlite: bool = False
 ) -> tuple[float, float, int]:
@@ -62,7 +56,7 @@ def closed_trace(
 ) -> tuple[Trace, float, float]:
     """The closed loop over ``n_servers`` processes: all clients' trace, elapsed s, servers' CPU s."""
     with tempfile.TemporaryDirectory() as tmp, contextlib.ExitStack() as stack:
-        url = stack.enter_context(sqlite_file(tmp) if sqlite else schema())
+        url = f"sqlite:///{Path(tmp) / 'shared.db'}" if sqlite else stack.enter_context(schema())
         servers = []
         for i in range(n_servers):
             folder = Path(tmp) / f"s{i}"

@@ -35,12 +35,6 @@ HOLDER = textwrap.dedent(
 )
 
 
-@pytest.fixture
-def db(sqlite_db: Database) -> Database:
-    """A migrated SQLite file (``tests/databases.py``)."""
-    return sqlite_db
-
-
 @contextmanager
 def hold(path: str) -> Iterator[subprocess.Popen[str]]:
     """Another process holding the turn until it is told to let go (a line on its stdin) or killed."""
@@ -66,10 +60,10 @@ def write_in_thread(store: Store, name: str) -> tuple[threading.Thread, list[str
     return thread, done
 
 
-def test_a_shared_stores_write_waits_for_the_other_processes_turn(db: Database) -> None:
-    turns = db.turns()
-    assert turns is not None and turns.path == turn_file(str(db.url.database))
-    store = Store(db, shared=True)
+def test_a_shared_stores_write_waits_for_the_other_processes_turn(sqlite_db: Database) -> None:
+    turns = sqlite_db.turns()
+    assert turns is not None and turns.path == turn_file(str(sqlite_db.url.database))
+    store = Store(sqlite_db, shared=True)
     try:
         with hold(turns.path) as holder:
             thread, done = write_in_thread(store, "waits")
@@ -85,10 +79,10 @@ def test_a_shared_stores_write_waits_for_the_other_processes_turn(db: Database) 
         store.close()
 
 
-def test_a_store_alone_on_its_file_takes_no_turns(db: Database) -> None:
-    turns = db.turns()
+def test_a_store_alone_on_its_file_takes_no_turns(sqlite_db: Database) -> None:
+    turns = sqlite_db.turns()
     assert turns is not None
-    store = Store(db)  # one process: nothing to take turns with
+    store = Store(sqlite_db)  # one process: nothing to take turns with
     try:
         with hold(turns.path):
             thread, done = write_in_thread(store, "alone")
@@ -98,10 +92,10 @@ def test_a_store_alone_on_its_file_takes_no_turns(db: Database) -> None:
         store.close()
 
 
-def test_a_killed_holder_lets_the_others_write(db: Database) -> None:
-    turns = db.turns()
+def test_a_killed_holder_lets_the_others_write(sqlite_db: Database) -> None:
+    turns = sqlite_db.turns()
     assert turns is not None
-    store = Store(db, shared=True)
+    store = Store(sqlite_db, shared=True)
     try:
         with hold(turns.path) as holder:
             thread, done = write_in_thread(store, "after a kill")
@@ -115,8 +109,8 @@ def test_a_killed_holder_lets_the_others_write(db: Database) -> None:
         store.close()
 
 
-def test_every_transaction_of_a_shared_store_takes_a_turn(db: Database) -> None:
-    store = Store(db, shared=True)
+def test_every_transaction_of_a_shared_store_takes_a_turn(sqlite_db: Database) -> None:
+    store = Store(sqlite_db, shared=True)
     try:
         turns = store._writer._turns  # the writer's own lock, counted
         assert isinstance(turns, TurnLock)
@@ -129,12 +123,12 @@ def test_every_transaction_of_a_shared_store_takes_a_turn(db: Database) -> None:
 
 
 def test_a_lock_file_it_cannot_open_leaves_the_ordering_to_sqlite(
-    db: Database, caplog: pytest.LogCaptureFixture
+    sqlite_db: Database, caplog: pytest.LogCaptureFixture
 ) -> None:
-    turns = db.turns()
+    turns = sqlite_db.turns()
     assert turns is not None
     Path(turns.path).mkdir()  # a directory where the lock file goes: it cannot be opened to write
-    store = Store(db, shared=True)
+    store = Store(sqlite_db, shared=True)
     try:
         with caplog.at_level(logging.WARNING, logger="app.store.between"):
             info = store.create_session(SessionSpec(name="still stored", learner="random", seed=1))
