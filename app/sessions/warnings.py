@@ -115,16 +115,13 @@ class WarningIndex:
         squared = diff[0]
         for more in diff[1:]:
             squared = squared + more
-        near = np.flatnonzero(squared <= self.radius * self.radius)
+        (near,) = (squared <= self.radius * self.radius).nonzero()
         if near.size == 0:
             return ()
-        distance = np.sqrt(squared[near])
-        # Nearest first; at equal distance the most recent first.
-        order = np.lexsort((-near, distance))[: self.limit].tolist()
-        return tuple(
-            ProposalWarning(refs[i][1], refs[i][0], refs[i][2], float(distance[j]))
-            for i, j in zip(near[order].tolist(), order, strict=True)
-        )
+        # Nearest first; at equal distance the most recent first: sorted by (squared distance, minus
+        # the index), in Python (there are a few; numpy's sqrt, lexsort and indexing cost more).
+        found = sorted(zip(squared[near].tolist(), (-near).tolist(), strict=True))[: self.limit]
+        return tuple(ProposalWarning(refs[-i][1], refs[-i][0], refs[-i][2], math.sqrt(sq)) for sq, i in found)
 
     def _empty(self, rows: int) -> np.ndarray:
         return np.empty((len(self.use), rows), dtype=np.float64)
