@@ -77,6 +77,36 @@ class UTCDateTime(TypeDecorator[datetime]):
             return value.replace(tzinfo=UTC)
         return value.astimezone(UTC)
 
+    def bind_processor(self, dialect: Dialect) -> Any:
+        """On SQLite, :meth:`process_bind_param` and the SQLite type's text in one function.
+
+        Every decision binds five of these; SQLAlchemy's composition of the two (a dict for the
+        format per value) cost about 7 µs each here, this about 2 (``tests/store/test_prepared.py``
+        checks the text is the same). Another storage format, or another database: the composition.
+        """
+        composed = super().bind_processor(dialect)
+        if (
+            composed is None
+            or dialect.name != "sqlite"
+            or getattr(self.impl_instance, "_storage_format", None) != _SQLITE_FORMAT
+        ):
+            return composed
+
+        def process(value: datetime | None) -> str | None:
+            if value is None:
+                return None
+            if not isinstance(value, datetime) or value.tzinfo is None:
+                return composed(value)  # the composition's own answer (or its error)
+            v = value.astimezone(UTC)
+            return _SQLITE_TEXT % (v.year, v.month, v.day, v.hour, v.minute, v.second, v.microsecond)
+
+        return process
+
+
+#: SQLAlchemy's default storage format of a SQLite ``DATETIME``, and the same as a positional format.
+_SQLITE_FORMAT = "%(year)04d-%(month)02d-%(day)02d %(hour)02d:%(minute)02d:%(second)02d.%(microsecond)06d"
+_SQLITE_TEXT = "%04d-%02d-%02d %02d:%02d:%02d.%06d"
+
 
 class Base(DeclarativeBase):
     """The declarative base; its metadata carries the naming convention."""
