@@ -23,10 +23,10 @@ import subprocess
 import sys
 import tempfile
 import time
-from collections.abc import Sequence
+from collections.abc import Coroutine, Sequence
 from dataclasses import dataclass, field, replace
 from pathlib import Path
-from typing import Any
+from typing import Any, TypeVar, cast
 
 import numpy as np
 
@@ -48,6 +48,7 @@ from bench.common import (
 ACTIONS = ("encouragement", "waving", "proposition")
 PROFILES = ("high", "asymmetric", "low")
 CLK_TCK = os.sysconf("SC_CLK_TCK")
+T = TypeVar("T")
 
 
 # ---------------------------------------------------------------------------------------------
@@ -302,10 +303,12 @@ async def create_sessions(url: str, n: int, learner: str, *, seed: int = 0) -> l
 
 
 class Connection:
-    """One keep-alive HTTP/1.1 connection for JSON requests, on asyncio streams.
+    """One keep-alive HTTP/1.1 connection for JSON requests: a bare asyncio protocol.
 
-    The load generator's own cost must stay small beside the server's on a 2-core machine, and
-    ``httpx.AsyncClient`` spent about 2.5 ms of CPU per request here.
+    The load generator's own cost must stay small beside the server's on a 2-core machine:
+    ``httpx.AsyncClient`` spent about 2.5 ms of CPU per request here, asyncio's streams (a
+    ``readline`` per header) 0.36 ms. This one keeps what arrives in one buffer and parses an
+    answer once its head and body are whole (``_answer``).
     """
 
     def __init__(self, url: str) -> None:
@@ -313,8 +316,7 @@ class Connection:
 
         parts = urlsplit(url)
         self.host, self.port = parts.hostname or "127.0.0.1", parts.port or 80
-        self._reader: asyncio.StreamReader | None = None
-        self._writer: asyncio.StreamWriter | None = None
+        self._protocol: _Answers | None = None
         self._auth = "".join(f"{k}: {v}\r\n" for k, v in auth_headers().items())
 
     async def request(self, method: str, path: str, body: Any = None) -> tuple[int, Any]:
@@ -323,43 +325,25 @@ class Connection:
         A kept-alive connection the server closed as idle just as the request went out is opened
         again and the request sent once more, as browsers do (our requests are safe to repeat).
         """
-        reused = self._writer is not None and not self._writer.is_closing()
+        reused = self._protocol is not None and not self._protocol.closed
         try:
             return await self._request(method, path, body)
-        except (ConnectionResetError, ConnectionError, asyncio.IncompleteReadError):
+        except ConnectionError:
             if not reused:
                 raise
             return await self._request(method, path, body)
 
     async def _request(self, method: str, path: str, body: Any) -> tuple[int, Any]:
-        if self._writer is None or self._writer.is_closing():
-            self._reader, self._writer = await asyncio.open_connection(self.host, self.port)
-        assert self._reader is not None
+        if self._protocol is None or self._protocol.closed:
+            loop = asyncio.get_running_loop()
+            _, self._protocol = await loop.create_connection(_Answers, self.host, self.port)
         payload = b"" if body is None else json.dumps(body).encode()
         head = (
             f"{method} {path} HTTP/1.1\r\nHost: {self.host}:{self.port}\r\n{self._auth}"
             f"Content-Type: application/json\r\nContent-Length: {len(payload)}\r\n\r\n"
         )
-        self._writer.write(head.encode() + payload)
         try:
-            status_line = await self._reader.readline()
-            if not status_line:
-                raise ConnectionError("the server closed the connection")
-            status = int(status_line.split()[1])
-            length, chunked, close = 0, False, False
-            while True:
-                line = await self._reader.readline()
-                if line in (b"\r\n", b""):
-                    break
-                key, _, value = line.partition(b":")
-                key = key.strip().lower()
-                if key == b"content-length":
-                    length = int(value)
-                elif key == b"transfer-encoding" and b"chunked" in value.lower():
-                    chunked = True
-                elif key == b"connection" and b"close" in value.lower():
-                    close = True
-            data = await (self._chunked() if chunked else self._reader.readexactly(length))
+            status, data, close = await self._protocol.ask(head.encode() + payload)
         except BaseException:
             self.close()
             raise
@@ -370,22 +354,102 @@ class Connection:
         except ValueError:
             return status, data.decode(errors="replace")
 
-    async def _chunked(self) -> bytes:
-        assert self._reader is not None
-        out = bytearray()
-        while True:
-            size = int((await self._reader.readline()).split(b";")[0], 16)
-            if size == 0:
-                await self._reader.readline()
-                return bytes(out)
-            out += await self._reader.readexactly(size)
-            await self._reader.readline()
-
     def close(self) -> None:
         """Close the socket (the next request opens a new one)."""
-        if self._writer is not None:
-            self._writer.close()
-        self._reader = self._writer = None
+        if self._protocol is not None:
+            self._protocol.close()
+        self._protocol = None
+
+
+class _Answers(asyncio.Protocol):
+    """The socket of a :class:`Connection`: sends a request, resolves its answer when it is whole."""
+
+    def __init__(self) -> None:
+        self.transport: asyncio.Transport | None = None
+        self.buffer = bytearray()
+        self.waiter: asyncio.Future[tuple[int, bytes, bool]] | None = None
+        self.closed = False
+
+    def connection_made(self, transport: asyncio.BaseTransport) -> None:
+        self.transport = cast(asyncio.Transport, transport)  # uvloop's are not its subclasses
+
+    def ask(self, request: bytes) -> asyncio.Future[tuple[int, bytes, bool]]:
+        assert self.transport is not None and self.waiter is None
+        self.waiter = asyncio.get_running_loop().create_future()
+        self.transport.write(request)
+        return self.waiter
+
+    def data_received(self, data: bytes) -> None:
+        self.buffer += data
+        if self.waiter is None:
+            return
+        try:
+            answer = _answer(self.buffer)
+        except ValueError as exc:
+            self._fail(ConnectionError(f"a malformed answer: {exc}"))
+            return
+        if answer is not None:
+            (status, body, close), used = answer
+            del self.buffer[:used]
+            waiter, self.waiter = self.waiter, None
+            if not waiter.done():
+                waiter.set_result((status, body, close))
+
+    def connection_lost(self, exc: Exception | None) -> None:
+        self.closed = True
+        self._fail(
+            ConnectionError(
+                f"the server closed the connection ({exc})" if exc else "the server closed the connection"
+            )
+        )
+
+    def _fail(self, error: Exception) -> None:
+        waiter, self.waiter = self.waiter, None
+        if waiter is not None and not waiter.done():
+            waiter.set_exception(error)
+        self.close()
+
+    def close(self) -> None:
+        self.closed = True
+        if self.transport is not None:
+            self.transport.close()
+
+
+def _answer(buffer: bytearray) -> tuple[tuple[int, bytes, bool], int] | None:
+    """``((status, body, close), bytes used)`` of the first answer in ``buffer``, ``None`` if not whole."""
+    end = buffer.find(b"\r\n\r\n")
+    if end < 0:
+        return None
+    lines = bytes(buffer[:end]).split(b"\r\n")
+    status = int(lines[0].split(None, 2)[1])
+    length, chunked, close = 0, False, False
+    for line in lines[1:]:
+        key, _, value = line.partition(b":")
+        key = key.strip().lower()
+        if key == b"content-length":
+            length = int(value)
+        elif key == b"transfer-encoding" and b"chunked" in value.lower():
+            chunked = True
+        elif key == b"connection" and b"close" in value.lower():
+            close = True
+    start = end + 4
+    if not chunked:
+        if len(buffer) < start + length:
+            return None
+        return (status, bytes(buffer[start : start + length]), close), start + length
+    out, at = bytearray(), start
+    while True:  # chunks: a hex size line, the data, CRLF; a size of 0 and a CRLF end them
+        line_end = buffer.find(b"\r\n", at)
+        if line_end < 0:
+            return None
+        size = int(bytes(buffer[at:line_end]).split(b";")[0], 16)
+        at = line_end + 2
+        if len(buffer) < at + size + 2:
+            return None
+        if size == 0:
+            return (status, bytes(out), close), at + 2
+        out += buffer[at : at + size]
+        at += size + 2
 
 
 async def _decide(conn: Connection, live: Live, trace: Trace) -> None:
@@ -707,7 +771,7 @@ def run_paced(
     ids = [s.id for s in random.Random(seed).sample(sessions, min(sample, n))]
     cpu0 = server.cpu_s()
     with Listeners(server.url, ids) as listeners:
-        trace = asyncio.run(paced_load(server.url, sessions, rate_hz, duration_s, seed=seed))
+        trace = run_load(paced_load(server.url, sessions, rate_hz, duration_s, seed=seed))
     cpu = server.cpu_s() - cpu0
     rss2 = server.rss_kib()
     sse = [
@@ -742,10 +806,24 @@ def run_closed(
     """``clients`` sessions, each decided again as soon as its answer arrives."""
     sessions = asyncio.run(create_sessions(server.url, clients, learner, seed=seed))
     cpu0, mine0 = server.cpu_s(), time.process_time()
-    trace, elapsed = asyncio.run(closed_loop(server.url, sessions, duration_s))
+    trace, elapsed = run_load(closed_loop(server.url, sessions, duration_s))
     cpu, mine = server.cpu_s() - cpu0, time.process_time() - mine0
     lat = Summary.of(trace.latencies_ms)
     return Closed(learner, clients, trace.decisions, elapsed, lat, trace.errors, cpu, mine, variant)
+
+
+def run_load(main: Coroutine[Any, Any, T]) -> T:
+    """Run a load's coroutine on uvloop when it is installed (the server's loop too), else asyncio's.
+
+    The load generator shares the machine's two cores with the server; on uvloop, with
+    :class:`Connection`, it spends less of them per decision (``docs/benchmarks.md``, part 7).
+    """
+    try:
+        import uvloop
+    except ImportError:
+        return asyncio.run(main)
+    with asyncio.Runner(loop_factory=uvloop.new_event_loop) as runner:
+        return runner.run(main)
 
 
 def _warm_up(server: Server, learners: Sequence[str]) -> None:

@@ -44,6 +44,7 @@ from bench.live import (
     create_sessions,
     paced_load,
     py_spy,
+    run_load,
     spy_start,
 )
 
@@ -113,7 +114,7 @@ def _summary(values: list[float]) -> dict[str, float]:
 
 def _client_main(url: str, token: str, sessions: list[Live], hz: float, seconds: float, seed: int) -> Any:
     os.environ["SPARC_TOKEN"] = token
-    trace = asyncio.run(paced_load(url, sessions, hz, seconds, seed=seed))
+    trace = run_load(paced_load(url, sessions, hz, seconds, seed=seed))
     return trace.latencies_ms, trace.errors, trace.error_samples, trace.sent
 
 
@@ -122,7 +123,7 @@ def _paced(server: Server, sessions: list[Live], sc: Scenario) -> Trace:
     shares = [sessions[i :: sc.procs] for i in range(sc.procs)]
     trace = Trace()
     if sc.procs == 1:
-        return asyncio.run(paced_load(server.url, sessions, sc.hz, sc.seconds, seed=1))
+        return run_load(paced_load(server.url, sessions, sc.hz, sc.seconds, seed=1))
     ctx = mp.get_context("spawn")
     with ctx.Pool(sc.procs) as pool:
         args = [(server.url, server.token, share, sc.hz, sc.seconds, i) for i, share in enumerate(shares)]
@@ -230,7 +231,7 @@ def run_scenario(
         cpu0, loop0, t0 = server.cpu_s(), main_thread_cpu_s(server.pid), time.perf_counter()
         sse: list[float] = []
         if sc.closed:
-            trace, elapsed = asyncio.run(closed_loop(server.url, sessions, sc.seconds))
+            trace, elapsed = run_load(closed_loop(server.url, sessions, sc.seconds))
         else:
             ids = [s.id for s in random.Random(3).sample(sessions, min(SSE_SAMPLE, sc.n))]
             with Listeners(server.url, ids) as listeners:

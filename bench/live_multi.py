@@ -23,7 +23,7 @@ import uuid
 from collections.abc import Iterator
 from pathlib import Path
 
-from bench.live import Server, Trace, _warm_up, closed_loop, create_sessions
+from bench.live import Server, Trace, _warm_up, closed_loop, create_sessions, run_load
 
 PG = os.environ.get("SPARC_BENCH_PG", "postgresql://postgres@127.0.0.1:5432/test")
 
@@ -77,7 +77,7 @@ def closed_trace(
             return list(await asyncio.gather(*runs))
 
         t0 = time.perf_counter()
-        runs = asyncio.run(all_loops())
+        runs = run_load(all_loops())
         elapsed = time.perf_counter() - t0
         cpu = sum(s.cpu_s() for s in servers) - cpu0
     merged = Trace()
