@@ -29,7 +29,7 @@ from collections.abc import Callable, Sequence
 from datetime import UTC, datetime
 from pathlib import Path
 
-from bench.common import ROOT, Context, git_commit, machine_info, table
+from bench.common import ROOT, Context, git_commit, host_probe_ms, machine_info, table
 
 SECTIONS: tuple[str, ...] = (
     "workload",
@@ -73,6 +73,10 @@ make bench BENCH_ARGS="--quick"               # a smoke run at tiny sizes, writt
 .venv/bin/python -m bench.workload --seeds 5  # one part, printed (also bench.headless, bench.live)
 ```
 
+*Host probe*: a fixed pure-Python loop timed (best of 5) before and after each part; this shared
+virtual host's speed moves by half within minutes, and a part's figures move with it (lower is
+faster; compare two runs' figures at their probes).
+
 The server profile uses py-spy (`.venv/bin/pip install py-spy`); without it that profile is skipped.
 """
 
@@ -102,8 +106,9 @@ def _skeleton() -> str:
     return "\n".join(parts)
 
 
-Ran = dict[str, tuple[str, str, float, float]]
-"""Per part: when it started (UTC), the commit it measured, the load average before and after."""
+Ran = dict[str, tuple[str, str, float, float, float | None, float | None]]
+"""Per part: when it started (UTC), the commit it measured, the load average before and after, and
+the host probe (``bench.common.host_probe_ms``) before and after (``None`` in rows from before it)."""
 
 
 def _machine_section(ran: Ran) -> str:
@@ -112,11 +117,24 @@ def _machine_section(ran: Ran) -> str:
     text = table(("", ""), list(info.items()), "ll")
     if ran:
         text += "\n\n" + table(
-            ("part", "measured (UTC)", "commit", "load average before → after (1 min)"),
-            [(name, when, f"`{c}`", f"{a:.2f} → {b:.2f}") for name, (when, c, a, b) in ran.items()],
-            "llll",
+            (
+                "part",
+                "measured (UTC)",
+                "commit",
+                "load average before → after (1 min)",
+                "host probe before → after",
+            ),
+            [
+                (name, when, f"`{c}`", f"{a:.2f} → {b:.2f}", _probe(p, q))
+                for name, (when, c, a, b, p, q) in ran.items()
+            ],
+            "lllll",
         )
     return text
+
+
+def _probe(before: float | None, after: float | None) -> str:
+    return "–" if before is None or after is None else f"{before:.0f} → {after:.0f} ms"
 
 
 def _external(name: str) -> Callable[[Context], str]:
@@ -194,7 +212,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     failed = False
     for name in chosen:
         print(f"bench: {name} ...", file=sys.stderr, flush=True)
-        load_before = os.getloadavg()[0]
+        load_before, probe_before = os.getloadavg()[0], host_probe_ms()
         when = datetime.now(UTC).strftime("%Y-%m-%d %H:%M")
         commit = git_commit()
         started = time.perf_counter()
@@ -207,7 +225,7 @@ def main(argv: Sequence[str] | None = None) -> int:
 
             traceback.print_exc()
         elapsed = time.perf_counter() - started
-        ran[name] = (when, commit, load_before, os.getloadavg()[0])
+        ran[name] = (when, commit, load_before, os.getloadavg()[0], probe_before, host_probe_ms())
         bodies[name] = body + f"\n\n<sub>This part took {elapsed:.0f} s to measure.</sub>"
         print(f"bench: {name} done in {elapsed:.0f} s", file=sys.stderr, flush=True)
 
@@ -228,9 +246,12 @@ def _previous_runs(existing: str | None) -> Ran:
     found: Ran = {}
     if not existing:
         return found
-    row = r"^\| (\w+) \| ([\d-]+ [\d:]+) \| `([^`]*)` \| ([\d.]+) → ([\d.]+) \|$"
+    row = (
+        r"^\| (\w+) \| ([\d-]+ [\d:]+) \| `([^`]*)` \| ([\d.]+) → ([\d.]+) \|(?: (?:–|(\d+) → (\d+) ms) \|)?$"
+    )
     for m in re.finditer(row, existing, re.M):
-        found[m.group(1)] = (m.group(2), m.group(3), float(m.group(4)), float(m.group(5)))
+        probe = (None, None) if m.group(6) is None else (float(m.group(6)), float(m.group(7)))
+        found[m.group(1)] = (m.group(2), m.group(3), float(m.group(4)), float(m.group(5)), *probe)
     return found
 
 

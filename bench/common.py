@@ -145,6 +145,27 @@ def best_of(fn: Callable[[], Any], repeats: int) -> tuple[float, list[float]]:
     return float(np.median(times)), times
 
 
+def host_probe_ms() -> float:
+    """The host's speed just now: the best of 5 runs of a fixed pure-Python loop, in ms.
+
+    The machines are shared virtual ones whose speed moves by half within minutes (``docs/
+    benchmarks.md``): the same code's CPU per decision with it. Timed before and after each part of
+    ``make bench``, it says how fast the host ran while the part was measured (lower is faster),
+    so that two runs' figures can be read against each other.
+    """
+
+    def loop() -> None:
+        items: dict[int, float] = {}
+        total = 0.0
+        for i in range(200_000):
+            items[i & 1023] = total
+            total += i * 0.5 - items.get(i & 511, 0.0) * 1e-9
+        if total != total:  # NaN: never; keeps the loop's work from being optimised away
+            raise AssertionError
+
+    return 1000 * min(timed(loop)[1] for _ in range(5))
+
+
 @dataclass(frozen=True, slots=True)
 class Summary:
     """Percentiles of a sample of latencies (ms)."""

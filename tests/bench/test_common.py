@@ -40,3 +40,24 @@ def test_render_replaces_only_its_sections_and_keeps_notes() -> None:
     assert "W2" in second and "W1" not in second
     assert "H1" in second
     assert "A note written by hand." in second
+
+
+def test_the_runs_table_keeps_earlier_rows_with_and_without_a_host_probe() -> None:
+    """Rows written before the probe existed read back without one; new rows carry theirs; both
+    survive a rerun of another part unchanged."""
+    from bench.__main__ import _machine_section, _previous_runs
+    from bench.common import host_probe_ms
+
+    old = "| live | 2026-12-13 08:03 | `fee716c` | 0.32 → 1.35 |"
+    new = "| load | 2026-12-23 14:22 | `d9c5195` | 1.00 → 1.90 | 72 → 80 ms |"
+    runs = _previous_runs(f"text\n{old}\n{new}\nmore")
+    assert runs == {
+        "live": ("2026-12-13 08:03", "fee716c", 0.32, 1.35, None, None),
+        "load": ("2026-12-23 14:22", "d9c5195", 1.0, 1.9, 72.0, 80.0),
+    }
+    section = _machine_section(runs)
+    assert "| live | 2026-12-13 08:03 | `fee716c` | 0.32 → 1.35 | – |" in section
+    assert new in section
+    assert _previous_runs(section) == runs
+    probe = host_probe_ms()
+    assert 0 < probe < 60_000
