@@ -262,11 +262,8 @@ class Interaction:
             self._pending = self.learner.propose(self.observation)
         return self._pending
 
-    def decide(self, answer: int | Decision | None, **known: Any) -> StepRecord:
-        """Apply the supervisor's answer to the pending proposal: execute, learn, record.
-
-        ``known``: more fields of the record that the caller has (the live layer's proposal id,
-        times and who decided), set as the record is built rather than copied in after."""
+    def decide(self, answer: int | Decision | None) -> StepRecord:
+        """Apply the supervisor's answer to the pending proposal: execute, learn, record."""
         proposal = self.propose()
         obs = self.observation
         decision = _normalise(answer)
@@ -312,7 +309,6 @@ class Interaction:
             response_time_ms=decision.response_time_ms,
             interventions=self._interventions,
             proposed_counts=tuple(self._proposed),
-            **known,
         )
         self.step_index += 1
         self._pending = None

@@ -79,24 +79,6 @@ def test_decisions_carry_their_response_time():
     assert all(r.executed_action == 0 for r in records)
 
 
-def test_a_decision_carries_the_callers_known_fields() -> None:
-    """What the live layer knows of a step (proposal id, who decided, when) is on its record, and
-    the rest is the record the same answer gives without them."""
-    from datetime import UTC, datetime
-
-    at = datetime(2026, 12, 23, 9, 0, tzinfo=UTC)
-    known = {"proposal_id": "p-7", "decided_by": "ana", "decided_at": at, "window_s": 3.0}
-    plain, told = (Interaction(ChildEnv("high"), make_learner("random", seed=4)) for _ in range(2))
-    plain.reset(seed=4)
-    told.reset(seed=4)
-    for answer in (None, Decision(1, 250.0), 2):
-        a, b = plain.decide(answer), told.decide(answer, **known)
-        assert (b.proposal_id, b.decided_by, b.decided_at, b.window_s) == ("p-7", "ana", at, 3.0)
-        assert replace(b, proposal_id=None, decided_by=None, decided_at=None, window_s=None) == a
-    with pytest.raises(TypeError):
-        told.decide(None, no_such_field=1)
-
-
 def test_unsupervised_runs_the_proposal_and_counts_disagreements():
     sup = ScriptedSupervisor(0.6, 0.6)
     learner = CountingLearner(action=1)

@@ -236,8 +236,8 @@ class LiveSession:
         """
         pending = self.proposal
         assert pending is not None, "execute() needs a pending proposal"
-        record = self.interaction.decide(
-            answer,
+        record = replace(
+            self.interaction.decide(answer),
             proposal_id=pending.proposal_id,
             proposed_at=pending.proposed_at,
             deadline=pending.deadline,
