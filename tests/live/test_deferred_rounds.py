@@ -95,8 +95,8 @@ def test_the_owed_round_runs_on_its_own_thread_once_the_workers_are_idle(
     finally:
         gate.set()  # (also if it failed: stopping the service waits for the job)
     job.result(timeout=10)
-    assert _until(lambda: not live.interaction.owes)  # ...and runs once they are idle
-    assert service.settler.settled >= 1
+    # ...and runs once they are idle, on the settler's thread (which counts it just after the round).
+    assert _until(lambda: not live.interaction.owes and service.settler.settled >= 1)
 
 
 def test_an_owed_round_waits_for_busy_workers_no_longer_than_its_patience(
