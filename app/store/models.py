@@ -81,8 +81,9 @@ class UTCDateTime(TypeDecorator[datetime]):
         """On SQLite, :meth:`process_bind_param` and the SQLite type's text in one function.
 
         Every decision binds five of these; SQLAlchemy's composition of the two (a dict for the
-        format per value) cost about 7 µs each here, this about 2 (``tests/store/test_prepared.py``
-        checks the text is the same). Another storage format, or another database: the composition.
+        format per value) cost 8.6 µs each by ``timeit`` here, this 4.2 (``docs/scaling.md``;
+        ``tests/store/test_prepared.py`` checks the text is the same). Another storage format, or
+        another database: the composition.
         """
         composed = super().bind_processor(dialect)
         if (
