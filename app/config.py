@@ -46,6 +46,14 @@ class Settings(BaseSettings):
     """A script's decision (``POST /api/sessions/{id}/decisions`` with a token checked lately, for a
     session in memory) is answered by a bare ASGI layer, not FastAPI's routing (``app/web/fast.py``,
     ``docs/scaling.md``); false: every request goes through FastAPI (the answers are the same)."""
+    inline_decisions: bool = True
+    """A decision runs in the event loop's own thread when it can start at once (its session's lock
+    free) and its session's decisions of its kind took less than ``inline_budget_ms`` lately: no hop
+    to a live worker and back (``app/live/inline.py``, ``docs/scaling.md``); false: every decision
+    goes to a worker."""
+    inline_budget_ms: float = Field(default=2.0, ge=0, le=1000)
+    """The longest a session's decisions of a kind (accepts, overrides) may take, on average, to run
+    in the event loop's thread, which also serves every page and event stream (milliseconds)."""
     freeze_heap: bool = True
     """``sparc serve`` loads the learners' code at startup and then moves the heap out of the
     garbage collector's sight (``app/server.py``, ``freeze_heap``): a full collection then walks

@@ -20,7 +20,7 @@ import contextlib
 import logging
 import queue
 import threading
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from concurrent.futures import Executor, Future
 from typing import Any, Protocol, TypeVar
 
@@ -86,6 +86,16 @@ class Settler:
             raise
         future.add_done_callback(self._end_job)
         return future
+
+    @contextlib.contextmanager
+    def working(self) -> Iterator[None]:
+        """Count a decision run outside the live workers (in the event loop's thread) as their job."""
+        with self._idle:
+            self._jobs += 1
+        try:
+            yield
+        finally:
+            self._end_job()
 
     def _end_job(self, _done: object = None) -> None:
         with self._idle:

@@ -9,7 +9,6 @@ itself. Each one parses, calls a service, and returns the response model, serial
 
 from __future__ import annotations
 
-import asyncio
 import json
 from typing import Annotated, Literal
 
@@ -25,7 +24,7 @@ from app.web.account_schemas import MeOut, UserOut
 from app.web.answers import decision_json
 from app.web.auth import UserDep, allow, api_user
 from app.web.coaching_views import coach_default
-from app.web.deps import AccountsDep, LiveDep, SettingsDep, StoreDep
+from app.web.deps import AccountsDep, InlineDep, LiveDep, SettingsDep, StoreDep
 from app.web.schemas import (
     DecisionIn,
     DecisionOut,
@@ -120,16 +119,21 @@ def get_proposal(session_id: str, live: LiveDep) -> Response:
 
 
 @router.post("/sessions/{session_id}/decisions", response_model=DecisionOut, dependencies=SUPERVISE)
-async def decide(session_id: str, body: DecisionIn, user: UserDep, live: LiveDep) -> Response:
+async def decide(
+    session_id: str, body: DecisionIn, user: UserDep, live: LiveDep, inline: InlineDep
+) -> Response:
     """Accept (``action`` null or the proposed one) or override the pending proposal."""
-    # ``async def`` with one hop to a live worker: a plain ``def`` route would make the same hop
-    # through anyio's thread pool, whose queue costs more per request (docs/scaling.md, section 2).
-    # A script's request usually skips this route: app/web/fast.py runs the same call.
-    return await asyncio.wrap_future(live.submit(run_decision, live, session_id, body, user.user.username))
+    # ``async def``: here when it can start at once, else with one hop to a live worker (a plain
+    # ``def`` route would hop through anyio's thread pool, whose queue costs more per request;
+    # app/live/inline.py, docs/scaling.md). A script's request usually skips this route:
+    # app/web/fast.py runs the same call.
+    username = user.user.username
+    return await inline.call(session_id, run_decision, live, session_id, body, username, action=body.action)
 
 
 def run_decision(live: LiveService, session_id: str, body: DecisionIn, decided_by: str) -> Response:
-    """The decision and its response, on a live worker (the route's and the fast path's one call)."""
+    """The decision and its response (the route's and the fast path's one call): in the event
+    loop's thread when it would not wait there, else on a live worker (``app/live/inline.py``)."""
     outcome = live.decide(
         session_id,
         body.proposal_id,

@@ -11,6 +11,7 @@ from fastapi.templating import Jinja2Templates
 from app.accounts import AccountService
 from app.config import Settings
 from app.live.broker import Broker
+from app.live.inline import Inline
 from app.live.service import LiveService
 from app.store import Store
 from app.studies.service import StudyService
@@ -27,6 +28,8 @@ class Services:
     live: LiveService
     accounts: AccountService
     studies: StudyService
+    inline: Inline
+    """Runs a decision in the event loop's thread when it would not wait there (``app/live/inline.py``)."""
     tokens: TokenCache = field(default_factory=TokenCache)
     """API tokens checked lately (:mod:`app.web.principals`)."""
 
@@ -79,6 +82,11 @@ async def get_templates(request: Request) -> Jinja2Templates:
     return templates
 
 
+async def get_inline(request: Request) -> Inline:
+    """Where a decision runs (``app/live/inline.py``)."""
+    return _services(request).inline
+
+
 async def get_studies(request: Request) -> StudyService:
     """The studies (``docs/studies.md``)."""
     return _services(request).studies
@@ -91,3 +99,4 @@ BrokerDep = Annotated[Broker, Depends(get_broker)]
 AccountsDep = Annotated[AccountService, Depends(get_accounts)]
 TemplatesDep = Annotated[Jinja2Templates, Depends(get_templates)]
 StudiesDep = Annotated[StudyService, Depends(get_studies)]
+InlineDep = Annotated[Inline, Depends(get_inline)]

@@ -11,8 +11,10 @@ request itself when it is certain to answer exactly as the route would, with the
   the ownership check from the session in memory (:func:`~app.web.auth.touch_in_memory`) and the
   route's ``SUPERVISE`` permission (:func:`~app.web.auth.require`), in the route's order;
 - the body validated by the route's schema (``DecisionIn.model_validate_json``);
-- the route's one call on a live worker (:func:`~app.web.api.run_decision`: ``live.decide`` and
-  ``DecisionOut``), so the decision is committed before the answer and a repeat is answered as one;
+- the route's one call (:func:`~app.web.api.run_decision`: ``live.decide`` and ``DecisionOut``),
+  in the event loop's thread when it can start at once, else on a live worker, as the route runs it
+  (``app/live/inline.py``), so the decision is committed before the answer and a repeat is answered
+  as one;
 - a refusal answered by the app's own exception handler for it (:mod:`app.web.errors`), so each
   status, body and header is the route's; an exception without a handler is raised, and Starlette's
   outermost layer answers 500 as it does for the route.
@@ -26,7 +28,6 @@ detail FastAPI builds from its own parse, with the body replayed). Switched off 
 
 from __future__ import annotations
 
-import asyncio
 import inspect
 import re
 from collections import Counter
@@ -107,8 +108,10 @@ class FastDecisions:
             raise _NotInMemory  # unloaded since the first look
         require(principal, Permission.SUPERVISE)
         username = principal.user.username
-        future = services.live.submit(run_decision, services.live, session_id, decision, username)
-        return await asyncio.wrap_future(future)
+        live = services.live
+        return await services.inline.call(
+            session_id, run_decision, live, session_id, decision, username, action=decision.action
+        )
 
 
 class _NotInMemory(Exception):

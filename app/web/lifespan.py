@@ -19,6 +19,7 @@ from app.config import Settings
 from app.learner import configure_torch
 from app.live.broker import Broker
 from app.live.clock import Clock, SystemClock
+from app.live.inline import Inline
 from app.live.leased import LeasedLiveService
 from app.sessions.model_files import ModelShelf
 from app.store import Store, open_database
@@ -79,8 +80,15 @@ def _start(settings: Settings, clock: Clock | None) -> Services:
         )
     live.start()
     studies = StudyService(store, live, now=accounts.now)
+    inline = Inline(live, enabled=settings.inline_decisions, budget_s=settings.inline_budget_ms / 1000)
     return Services(
-        settings=settings, store=store, broker=broker, live=live, accounts=accounts, studies=studies
+        settings=settings,
+        store=store,
+        broker=broker,
+        live=live,
+        accounts=accounts,
+        studies=studies,
+        inline=inline,
     )
 
 

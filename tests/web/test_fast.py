@@ -234,3 +234,26 @@ def test_switched_off_every_decision_goes_through_fastapi(
         r = c.post(url(sid), json={"proposal_id": p["proposal_id"], "action": None})
         assert r.status_code == 200 and r.json()["next_proposal"]["step"] == 1
         assert app.state.fast.served == 0 and not app.state.fast.passed
+
+
+def test_a_decision_runs_in_the_event_loop_s_thread_unless_switched_off(
+    client: TestClient, settings: Settings, clock: FakeClock, token: str
+) -> None:
+    inline = client.app.state.services.inline  # type: ignore[attr-defined]
+    inline.budget_s = 60.0  # where a decision can start is what is tested, not how long it took
+    sid = create(client)["id"]
+    first = client.post(url(sid), json={"proposal_id": proposal(client, sid)["proposal_id"]})
+    assert (inline.ran, inline.handed) == (0, 1)  # the session's first accept: on a worker, timed
+    fast = client.post(url(sid), json={"proposal_id": first.json()["next_proposal"]["proposal_id"]})
+    client.app.state.services.tokens.forget()  # type: ignore[attr-defined]
+    route = client.post(url(sid), json={"proposal_id": fast.json()["next_proposal"]["proposal_id"]})
+    assert (first.status_code, fast.status_code, route.status_code) == (200, 200, 200)
+    assert route.json()["step"] == 2
+    assert (inline.ran, inline.handed) == (2, 1)  # the fast path's and the route's, both here
+    off = settings.model_copy(update={"inline_decisions": False})
+    with TestClient(create_app(off, clock=clock), headers=bearer(token)) as c:
+        sid = create(c)["id"]
+        r = c.post(url(sid), json={"proposal_id": proposal(c, sid)["proposal_id"], "action": None})
+        assert r.status_code == 200 and r.json()["step"] == 0
+        off_inline = c.app.state.services.inline  # type: ignore[attr-defined]
+        assert (off_inline.ran, off_inline.handed) == (0, 1)
