@@ -29,7 +29,16 @@ from collections.abc import Callable, Sequence
 from datetime import UTC, datetime
 from pathlib import Path
 
-from bench.common import ROOT, Context, git_commit, host_probe_ms, machine_info, table
+from bench.common import (
+    ROOT,
+    Context,
+    cpu_ticks,
+    git_commit,
+    host_probe_ms,
+    machine_info,
+    stolen_percent,
+    table,
+)
 
 SECTIONS: tuple[str, ...] = (
     "workload",
@@ -75,7 +84,9 @@ make bench BENCH_ARGS="--quick"               # a smoke run at tiny sizes, writt
 
 *Host probe*: a fixed pure-Python loop timed (best of 5) before and after each part; this shared
 virtual host's speed moves by half within minutes, and a part's figures move with it (lower is
-faster; compare two runs' figures at their probes).
+faster; compare two runs' figures at their probes). *CPU stolen by the host*: the share of the
+machine's CPU time that the hypervisor gave to other guests while the part ran (`/proc/stat`'s
+steal); the probe's best of 5 misses a slow spell in the middle of a part, this does not.
 
 The server profile uses py-spy (`.venv/bin/pip install py-spy`); without it that profile is skipped.
 """
@@ -106,9 +117,11 @@ def _skeleton() -> str:
     return "\n".join(parts)
 
 
-Ran = dict[str, tuple[str, str, float, float, float | None, float | None]]
-"""Per part: when it started (UTC), the commit it measured, the load average before and after, and
-the host probe (``bench.common.host_probe_ms``) before and after (``None`` in rows from before it)."""
+Ran = dict[str, tuple[str, str, float, float, float | None, float | None, float | None]]
+"""Per part: when it started (UTC), the commit it measured, the load average before and after, the
+host probe (``bench.common.host_probe_ms``) before and after, and the share of the machine's CPU
+time stolen by the hypervisor while it ran (``bench.common.stolen_percent``); ``None`` in rows
+from before each existed."""
 
 
 def _machine_section(ran: Ran) -> str:
@@ -123,18 +136,23 @@ def _machine_section(ran: Ran) -> str:
                 "commit",
                 "load average before → after (1 min)",
                 "host probe before → after",
+                "CPU stolen by the host",
             ),
             [
-                (name, when, f"`{c}`", f"{a:.2f} → {b:.2f}", _probe(p, q))
-                for name, (when, c, a, b, p, q) in ran.items()
+                (name, when, f"`{c}`", f"{a:.2f} → {b:.2f}", _probe(p, q), _stolen(st))
+                for name, (when, c, a, b, p, q, st) in ran.items()
             ],
-            "lllll",
+            "llllll",
         )
     return text
 
 
 def _probe(before: float | None, after: float | None) -> str:
     return "–" if before is None or after is None else f"{before:.0f} → {after:.0f} ms"
+
+
+def _stolen(percent: float | None) -> str:
+    return "–" if percent is None else f"{percent:.1f} %"
 
 
 def _external(name: str) -> Callable[[Context], str]:
@@ -215,7 +233,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         load_before, probe_before = os.getloadavg()[0], host_probe_ms()
         when = datetime.now(UTC).strftime("%Y-%m-%d %H:%M")
         commit = git_commit()
-        started = time.perf_counter()
+        started, ticks = time.perf_counter(), cpu_ticks()
         try:
             body = _runner(name)(ctx)
         except Exception as exc:  # a failed section is reported in the file, the others still run
@@ -225,7 +243,8 @@ def main(argv: Sequence[str] | None = None) -> int:
 
             traceback.print_exc()
         elapsed = time.perf_counter() - started
-        ran[name] = (when, commit, load_before, os.getloadavg()[0], probe_before, host_probe_ms())
+        stolen = stolen_percent(ticks, cpu_ticks())
+        ran[name] = (when, commit, load_before, os.getloadavg()[0], probe_before, host_probe_ms(), stolen)
         bodies[name] = body + f"\n\n<sub>This part took {elapsed:.0f} s to measure.</sub>"
         print(f"bench: {name} done in {elapsed:.0f} s", file=sys.stderr, flush=True)
 
@@ -247,11 +266,13 @@ def _previous_runs(existing: str | None) -> Ran:
     if not existing:
         return found
     row = (
-        r"^\| (\w+) \| ([\d-]+ [\d:]+) \| `([^`]*)` \| ([\d.]+) → ([\d.]+) \|(?: (?:–|(\d+) → (\d+) ms) \|)?$"
+        r"^\| (\w+) \| ([\d-]+ [\d:]+) \| `([^`]*)` \| ([\d.]+) → ([\d.]+) \|"
+        r"(?: (?:–|(\d+) → (\d+) ms) \|)?(?: (?:–|([\d.]+) %) \|)?$"
     )
     for m in re.finditer(row, existing, re.M):
         probe = (None, None) if m.group(6) is None else (float(m.group(6)), float(m.group(7)))
-        found[m.group(1)] = (m.group(2), m.group(3), float(m.group(4)), float(m.group(5)), *probe)
+        stolen = None if m.group(8) is None else float(m.group(8))
+        found[m.group(1)] = (m.group(2), m.group(3), float(m.group(4)), float(m.group(5)), *probe, stolen)
     return found
 
 

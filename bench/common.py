@@ -166,6 +166,27 @@ def host_probe_ms() -> float:
     return 1000 * min(timed(loop)[1] for _ in range(5))
 
 
+def cpu_ticks() -> tuple[int, int]:
+    """The host's CPU time so far as (stolen, all), in clock ticks (``/proc/stat``; (0, 0) off Linux).
+
+    Stolen time is time the hypervisor gave this virtual machine's CPUs to another guest: a part
+    of ``make bench`` that lost a tenth of the machine that way measured a slower machine, whatever
+    the host probe read before and after it.
+    """
+    try:
+        fields = Path("/proc/stat").read_text().split("\n", 1)[0].split()
+    except OSError:
+        return 0, 0
+    ticks = [int(f) for f in fields[1:9]]  # user nice system idle iowait irq softirq steal
+    return ticks[7], sum(ticks)
+
+
+def stolen_percent(before: tuple[int, int], after: tuple[int, int]) -> float | None:
+    """The share of the machine's CPU time stolen between two :func:`cpu_ticks` (None: unknown)."""
+    total = after[1] - before[1]
+    return None if total <= 0 else 100 * (after[0] - before[0]) / total
+
+
 @dataclass(frozen=True, slots=True)
 class Summary:
     """Percentiles of a sample of latencies (ms)."""

@@ -43,21 +43,28 @@ def test_render_replaces_only_its_sections_and_keeps_notes() -> None:
 
 
 def test_the_runs_table_keeps_earlier_rows_with_and_without_a_host_probe() -> None:
-    """Rows written before the probe existed read back without one; new rows carry theirs; both
-    survive a rerun of another part unchanged."""
+    """Rows written before the probe or the stolen share existed read back without them; new rows
+    carry theirs; all survive a rerun of another part unchanged."""
     from bench.__main__ import _machine_section, _previous_runs
-    from bench.common import host_probe_ms
+    from bench.common import cpu_ticks, host_probe_ms, stolen_percent
 
     old = "| live | 2026-12-13 08:03 | `fee716c` | 0.32 → 1.35 |"
-    new = "| load | 2026-12-23 14:22 | `d9c5195` | 1.00 → 1.90 | 72 → 80 ms |"
-    runs = _previous_runs(f"text\n{old}\n{new}\nmore")
+    probed = "| load | 2026-12-23 14:22 | `d9c5195` | 1.00 → 1.90 | 72 → 80 ms |"
+    new = "| storage | 2026-12-23 19:12 | `6e6a440` | 1.42 → 1.59 | 21 → 36 ms | 12.8 % |"
+    runs = _previous_runs(f"text\n{old}\n{probed}\n{new}\nmore")
     assert runs == {
-        "live": ("2026-12-13 08:03", "fee716c", 0.32, 1.35, None, None),
-        "load": ("2026-12-23 14:22", "d9c5195", 1.0, 1.9, 72.0, 80.0),
+        "live": ("2026-12-13 08:03", "fee716c", 0.32, 1.35, None, None, None),
+        "load": ("2026-12-23 14:22", "d9c5195", 1.0, 1.9, 72.0, 80.0, None),
+        "storage": ("2026-12-23 19:12", "6e6a440", 1.42, 1.59, 21.0, 36.0, 12.8),
     }
     section = _machine_section(runs)
-    assert "| live | 2026-12-13 08:03 | `fee716c` | 0.32 → 1.35 | – |" in section
-    assert new in section
+    assert "| live | 2026-12-13 08:03 | `fee716c` | 0.32 → 1.35 | – | – |" in section
+    assert f"{probed} – |" in section and new in section
     assert _previous_runs(section) == runs
     probe = host_probe_ms()
     assert 0 < probe < 60_000
+    before = cpu_ticks()
+    host_probe_ms()
+    stolen = stolen_percent(before, cpu_ticks())
+    assert stolen is not None and 0 <= stolen <= 100  # on Linux; this suite runs there
+    assert stolen_percent((5, 100), (15, 200)) == 10.0 and stolen_percent((0, 0), (0, 0)) is None
