@@ -79,11 +79,34 @@ class Inline:
     def run(self, session_id: str, fn: Callable[..., T], /, *args: Any, action: Any = None) -> T | _NotNow:
         """``fn(*args)`` here if the session's decision (of ``action``, ``None``: accept) can start at
         once and is expected to be short; else :data:`NOT_NOW`."""
-        session = self.live.registry.get(session_id) if self.enabled else None
+        session = self._session(session_id)
         if session is None:
             self.handed += 1
             return NOT_NOW
+        return self._here(session, _overrides(session, action), fn, *args)
+
+    async def call(self, session_id: str, fn: Callable[..., T], /, *args: Any, action: Any = None) -> T:
+        """``fn(*args)`` here when it would not wait or run long, else on a live worker (awaited)."""
+        session = self._session(session_id)
+        if session is None:
+            self.handed += 1
+            return await asyncio.wrap_future(self.live.submit(fn, *args))
         kind = _overrides(session, action)
+        result = self._here(session, kind, fn, *args)
+        if not isinstance(result, _NotNow):
+            return result
+        return await asyncio.wrap_future(self.live.submit(self._timed, session, kind, fn, *args))
+
+    def expected_s(self, session: LiveSession, overrides: bool) -> float:
+        """The average time of the session's recent decisions of the kind (infinite before its first:
+        it runs on a worker)."""
+        times = self._times.get(session)
+        return math.inf if times is None else times.get(overrides, math.inf)
+
+    def _session(self, session_id: str) -> LiveSession | None:
+        return self.live.registry.get(session_id) if self.enabled else None
+
+    def _here(self, session: LiveSession, kind: bool, fn: Callable[..., T], /, *args: Any) -> T | _NotNow:
         if self.expected_s(session, kind) > self.budget_s or not session.lock.acquire(blocking=False):
             self.handed += 1
             return NOT_NOW
@@ -94,23 +117,6 @@ class Inline:
             session.lock.release()
         self.ran += 1
         return result
-
-    async def call(self, session_id: str, fn: Callable[..., T], /, *args: Any, action: Any = None) -> T:
-        """``fn(*args)`` here when it would not wait or run long, else on a live worker (awaited)."""
-        result = self.run(session_id, fn, *args, action=action)
-        if not isinstance(result, _NotNow):
-            return result
-        session = self.live.registry.get(session_id)
-        if session is None:
-            return await asyncio.wrap_future(self.live.submit(fn, *args))
-        kind = _overrides(session, action)
-        return await asyncio.wrap_future(self.live.submit(self._timed, session, kind, fn, *args))
-
-    def expected_s(self, session: LiveSession, overrides: bool) -> float:
-        """The average time of the session's recent decisions of the kind (infinite before its first:
-        it runs on a worker)."""
-        times = self._times.get(session)
-        return math.inf if times is None else times.get(overrides, math.inf)
 
     def _timed(self, session: LiveSession, kind: bool, fn: Callable[..., T], /, *args: Any) -> T:
         start = self._clock()
