@@ -72,6 +72,8 @@ FULL = (
     Scenario("sparc 200 × 1/s, 4 client processes", "sparc", 200, 1.0, 20.0, 4),
     Scenario("closed loop, 4 clients, random", "random", 4, 0.0, 8.0, 1, closed=True),
     Scenario("closed loop, 4 clients, sparc", "sparc", 4, 0.0, 8.0, 1, closed=True),
+    # One client: the serial bound. Four clients should do at least as well (docs/scaling.md).
+    Scenario("closed loop, 1 client, sparc", "sparc", 1, 0.0, 8.0, 1, closed=True),
     Scenario("closed loop, 4 clients, random, 2 server processes", "random", 4, 0.0, 8.0, 1, True, 2),
     Scenario("closed loop, 4 clients, sparc, 2 server processes", "sparc", 4, 0.0, 8.0, 1, True, 2),
 )
