@@ -33,7 +33,7 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
 
-from bench.common import Context, Summary, git_commit, machine_info
+from bench.common import Context, Summary, git_commit, machine_info, table, verdict
 from bench.live import (
     Listeners,
     Live,
@@ -299,6 +299,56 @@ def markdown(results: list[Result]) -> str:
     return "\n".join(out)
 
 
+#: The issue's paced loads and their bounds: round-trip p99 (ms), SSE delivery p99 (ms), no errors.
+PACED_TARGETS = (
+    ("sparc 50 × 4/s, 1 client process", 20.0, 30.0),
+    ("sparc 50 × 4/s, 4 client processes", 20.0, 30.0),
+    ("sparc 200 × 1/s, 4 client processes", 20.0, 30.0),
+)
+#: The issue's closed loops (one server process, durable commits) and their rates (decisions/s).
+CLOSED_TARGETS = (("closed loop, 4 clients, random", 1000.0), ("closed loop, 4 clients, sparc", 600.0))
+
+
+def targets(results: list[Result]) -> str:
+    """The issue's targets against the loads that ran (a target whose load did not run is left out)."""
+    by_name = {r.name: r for r in results}
+    rows: list[tuple[str, str, str]] = []
+    for name, rtt_ms, sse_ms in PACED_TARGETS:
+        r = by_name.get(name)
+        if r is None:
+            continue
+        p99 = r.rtt["p99"] if r.rtt["n"] else float("inf")
+        rows.append(
+            (
+                f"{name}: p99 ≤ {rtt_ms:.0f} ms, no errors",
+                f"{p99:.1f} ms, {r.errors} errors",
+                verdict(p99 <= rtt_ms and r.errors == 0),
+            )
+        )
+        if r.sse["n"]:
+            rows.append(
+                (
+                    f"{name}: SSE p99 ≤ {sse_ms:.0f} ms",
+                    f"{r.sse['p99']:.1f} ms",
+                    verdict(r.sse["p99"] <= sse_ms),
+                )
+            )
+    for name, rate in CLOSED_TARGETS:
+        r = by_name.get(name)
+        if r is None:
+            continue
+        rows.append(
+            (
+                f"{name}: ≥ {rate:,.0f} decisions/s, no errors",
+                f"{r.rate:,.0f}/s, {r.errors} errors",
+                verdict(r.rate >= rate and r.errors == 0),
+            )
+        )
+    if not rows:
+        return ""
+    return "Targets (issue 15):\n\n" + table(("target", "measured", ""), rows, "lrl")
+
+
 INTRO = (
     "`python -m bench.live_load` (issue 15): one `sparc serve` per load, a fresh SQLite file (WAL, "
     "`synchronous=FULL`), loopback, keep-alive connections; paced loads with random phases split over "
@@ -329,7 +379,7 @@ def run(ctx: Context) -> str:
     """The section for ``python -m bench`` (``--only load``)."""
     results = measure(QUICK if ctx.quick else FULL, split=ctx.profile)
     errors = [f"{r.name}: first errors {r.first_errors}" for r in results if r.errors]
-    return "\n\n".join([INTRO, markdown(results), *errors])
+    return "\n\n".join(part for part in [INTRO, markdown(results), targets(results), *errors] if part)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -352,6 +402,8 @@ def main(argv: list[str] | None = None) -> int:
     results = measure(plan, split=not args.no_split, gil=args.gil)
     print(f"load average after: {os.getloadavg()[0]:.2f}")
     print(markdown(results))
+    if verdicts := targets(results):
+        print("\n" + verdicts)
     for r in results:
         if r.errors:
             print(f"{r.name}: first errors {r.first_errors}")

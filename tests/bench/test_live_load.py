@@ -6,7 +6,20 @@ from pathlib import Path
 
 import pytest
 
-from bench.live_load import QUICK, Scenario, cpu_parts, markdown, part_of, run_scenario, split_of
+from bench.live_load import (
+    CLOSED_TARGETS,
+    FULL,
+    PACED_TARGETS,
+    QUICK,
+    Result,
+    Scenario,
+    cpu_parts,
+    markdown,
+    part_of,
+    run_scenario,
+    split_of,
+    targets,
+)
 
 LOOP = "_run_module_as_main (<frozen runpy>:198);Runner.run (asyncio/runners.py:118)"
 WORKER = "Thread._bootstrap (threading.py:1002);WorkerThread.run (anyio/_backends/_asyncio.py:1124)"
@@ -56,3 +69,43 @@ def test_a_closed_loop_over_two_server_processes_on_one_sqlite_file(tmp_path: Pa
     assert result.errors == 0 and result.decisions > 20
     assert result.rtt["n"] == result.decisions and result.server_cpu_ms_per_decision > 0
     assert "2 server processes (" in markdown([result])
+
+
+def _result(
+    name: str, *, p99: float = 5.0, sse_p99: float | None = 6.0, errors: int = 0, rate: float = 0.0
+) -> Result:
+    rtt = {"n": 100, "p50": 1.0, "p90": 2.0, "p99": p99, "max": p99}
+    sse: dict[str, float] = (
+        {"n": 0} if sse_p99 is None else {"n": 10, "p50": 1.0, "p90": 2.0, "p99": sse_p99, "max": sse_p99}
+    )
+    decisions = int(rate * 8) if rate else 100
+    return Result(name, decisions, errors, [], 8.0 if rate else 25.0, rtt, sse, 1.0)
+
+
+def test_every_target_names_a_load_of_the_full_run() -> None:
+    names = {s.name for s in FULL}
+    assert {name for name, *_ in PACED_TARGETS} | {name for name, _ in CLOSED_TARGETS} <= names
+
+
+def test_the_targets_judge_each_bound_and_leave_out_loads_that_did_not_run() -> None:
+    results = [
+        _result("sparc 50 × 4/s, 1 client process", p99=19.9, sse_p99=30.5),
+        _result("sparc 50 × 4/s, 4 client processes", p99=12.0, errors=1),
+        _result("closed loop, 4 clients, random", sse_p99=None, rate=999.0),
+        _result("closed loop, 4 clients, sparc", sse_p99=None, rate=600.0),
+    ]
+    rows = {
+        line.split(" | ")[0].lstrip("| "): line.rsplit(" | ", 1)[1].rstrip(" |")
+        for line in targets(results).splitlines()
+        if line.startswith("| ") and "target" not in line
+    }
+    assert rows == {
+        "sparc 50 × 4/s, 1 client process: p99 ≤ 20 ms, no errors": "met",
+        "sparc 50 × 4/s, 1 client process: SSE p99 ≤ 30 ms": "**missed**",
+        "sparc 50 × 4/s, 4 client processes: p99 ≤ 20 ms, no errors": "**missed**",  # one error
+        "sparc 50 × 4/s, 4 client processes: SSE p99 ≤ 30 ms": "met",
+        "closed loop, 4 clients, random: ≥ 1,000 decisions/s, no errors": "**missed**",
+        "closed loop, 4 clients, sparc: ≥ 600 decisions/s, no errors": "met",
+    }  # 200 × 1/s did not run: no row for it
+    assert "999/s, 0 errors" in targets(results)
+    assert targets([_result("sparc 5 × 4/s")]) == ""  # a quick run's loads have no targets
