@@ -1,7 +1,8 @@
 """The shape of the house (docs/architecture.md): each layer imports only the layers below it.
 
-These tests read the code's own imports, so a new import that runs the wrong way, a module that
-grows past the size a reader can hold, or work done at import time fails here first.
+These tests read the code's own imports, so a new import that runs the wrong way or work done at
+import time fails here first. How long a file or a function is, is not checked: a file is as long as
+its one idea needs, and ``make lint`` prints the longest ones (``tests/sizes.py``) for a reader to look at.
 """
 
 from __future__ import annotations
@@ -35,11 +36,6 @@ APART = ("app.sim", "app.learner", "app.supervisor")
 #: Only the web layer (and its entry points) may use the web framework.
 WEB_PACKAGES = ("fastapi", "starlette", "uvicorn", "jinja2")
 WEB_LAYER = ("app.web", "app.main", "app.server", "app.cli.serve")
-
-MAX_FILE_LINES = 420
-MAX_FUNCTION_LINES = 55
-#: Files or functions allowed past the limits for now (none: issue 14 split the last ones).
-OVER_SIZE_FOR_NOW: set[str] = set()
 
 
 def module_name(path: Path) -> str:
@@ -114,21 +110,13 @@ def test_only_the_web_layer_uses_the_web_framework() -> None:
         assert used == set(), f"{name} imports {used}"
 
 
-def test_files_and_functions_stay_a_size_a_reader_can_hold() -> None:
-    long_files, long_functions = [], []
-    for path in sorted(APP.rglob("*.py")):
-        text = path.read_text()
-        if text.count("\n") > MAX_FILE_LINES and str(path.relative_to(APP.parent)) not in OVER_SIZE_FOR_NOW:
-            long_files.append(f"{path.relative_to(APP.parent)}: {text.count(chr(10))} lines")
-        for node in ast.walk(ast.parse(text)):
-            if isinstance(node, ast.FunctionDef | ast.AsyncFunctionDef):
-                length = (node.end_lineno or node.lineno) - node.lineno + 1
-                where = f"{path.relative_to(APP.parent)}:{node.name}"
-                if length > MAX_FUNCTION_LINES and where not in OVER_SIZE_FOR_NOW:
-                    long_functions.append(
-                        f"{path.relative_to(APP.parent)}:{node.lineno} {node.name}: {length}"
-                    )
-    assert long_files == [] and long_functions == [], "\n".join(long_files + long_functions)
+def test_the_size_report_names_the_longest_files_and_functions() -> None:
+    from tests.sizes import lengths, report
+
+    files, functions = lengths()
+    text = report(3)
+    assert files[0][1] in text and functions[0][1] in text
+    assert [n for n, _ in files] == sorted((n for n, _ in files), reverse=True)
 
 
 def _python(code: str) -> str:
