@@ -9,7 +9,7 @@ from pydantic_settings import BaseSettings, NoDecode, SettingsConfigDict
 
 from app.domain import COUNTDOWN_MAX_S, COUNTDOWN_MIN_S
 
-#: Live workers by default (``docs/scaling.md``, "How many live workers"); the live service's too.
+#: Live workers by default (``docs/scaling.md``); the live service's too.
 DECISION_WORKERS = 2
 
 
@@ -33,31 +33,12 @@ class Settings(BaseSettings):
     history_steps: int = Field(default=400, ge=10, le=100_000)
     """How many recent steps a live page's first snapshot carries for its charts."""
     decision_workers: int = Field(default=DECISION_WORKERS, ge=1, le=256)
-    """Threads that run decisions and time-outs, and reload running
-    sessions at start (other requests run in FastAPI's own thread pool; torch and database work
-    never run on the event loop). A decision holds the GIL most of its time, so more threads only
-    share it: 2 had shorter tails and more throughput than 4 or 8 (``docs/scaling.md``, "How many
-    live workers"); 1 did as well again here, but there a decision waiting for its commit's fsync holds
-    the next one (on a slow disk, at most one decision per fsync: no group commits). The learner's
-    deferred rounds run on a thread of their own while these are idle (``app/live/rounds.py``)."""
+    """Threads that run every decision (the page's and the API's alike) and every time-out, and
+    reload the running sessions at start; other requests run in FastAPI's own thread pool, and
+    torch and database work never run on the event loop. A decision holds the GIL most of its
+    time, so more threads only share it (``docs/scaling.md``)."""
     access_log: bool = False
     """One log line per request (uvicorn's access log); off by default: it costs CPU per decision."""
-    fast_decisions: bool = True
-    """A script's decision (``POST /api/sessions/{id}/decisions`` with a token checked lately, for a
-    session in memory) is answered by a bare ASGI layer, not FastAPI's routing (``app/web/fast.py``,
-    ``docs/scaling.md``); false: every request goes through FastAPI (the answers are the same)."""
-    inline_decisions: bool = True
-    """A decision runs in the event loop's own thread when it can start at once (its session's lock
-    free) and its session's decisions of its kind took less than ``inline_budget_ms`` lately: no hop
-    to a live worker and back (``app/live/inline.py``, ``docs/scaling.md``); false: every decision
-    goes to a worker."""
-    inline_budget_ms: float = Field(default=2.0, ge=0, le=1000)
-    """The longest a session's decisions of a kind (accepts, overrides) may take, on average, to run
-    in the event loop's thread, which also serves every page and event stream (milliseconds)."""
-    freeze_heap: bool = True
-    """``sparc serve`` loads the learners' code at startup and then moves the heap out of the
-    garbage collector's sight (``app/server.py``, ``freeze_heap``): a full collection then walks
-    the live sessions' objects only, not every imported module's (``docs/scaling.md``)."""
 
     # -- people and security (docs/security.md) ----------------------------------------------------
     allowed_hosts: Annotated[tuple[str, ...], NoDecode] = ("127.0.0.1", "localhost", "::1")

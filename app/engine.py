@@ -28,7 +28,7 @@ from typing import Any, Protocol, runtime_checkable
 import numpy as np
 
 from app.domain import N_ACTIONS, Action, Condition, Decision, DecisionKind, Proposal
-from app.learner.base import DefersRounds, Forgets, Learner
+from app.learner.base import Forgets, Learner
 
 State = tuple[float, float, float]
 
@@ -136,16 +136,10 @@ class Interaction:
         learner: Learner,
         *,
         condition: Condition | str = Condition.SUPERVISED,
-        defer_rounds: bool = False,
     ) -> None:
         self.env = env
         self.learner = learner
         self.condition: Condition = Condition.parse(condition)
-        self.defers = defer_rounds and isinstance(learner, DefersRounds)
-        """Regular replay rounds run after the next proposal (:meth:`settle`), not in :meth:`decide`."""
-        # Checked once: a runtime protocol's isinstance costs more than the call it guards.
-        self._deferring: DefersRounds | None = learner if self.defers else None  # type: ignore[assignment]
-        self._owed = 0
         self.step_index = 0
         self._obs: np.ndarray | None = None
         self._pending: Proposal | None = None
@@ -165,7 +159,6 @@ class Interaction:
         self.step_index = 0
         self._interventions, self._proposed = 0, [0] * N_ACTIONS
         self._forget = []
-        self._owed = 0
         return _as_state(self._obs)
 
     def set_condition(self, condition: Condition | str) -> None:
@@ -202,19 +195,21 @@ class Interaction:
             "env": self.env.get_state(),
             "learner": self.learner.state_dict(),
             "tally": {"interventions": self._interventions, "proposed": list(self._proposed)},
-            "owed": self._owed,
         }
 
     def restore(self, snapshot: dict[str, Any]) -> None:
         """Continue from what :meth:`snapshot` returned, bit for bit."""
         tally = snapshot["tally"]  # a KeyError for a snapshot of an older version: not usable
+        if snapshot.get("owed"):
+            # Taken while learner rounds were put off after a decision (older servers did so): this
+            # engine learns each decision whole, so it cannot go on from there; replay the log instead.
+            raise ValueError("the snapshot was taken with learner rounds owed: replay the log instead")
         self.env.set_state(snapshot["env"])
         self.learner.load_state_dict(snapshot["learner"])
         self._obs = np.asarray(snapshot["obs"], dtype=np.float32)
         self.step_index = int(snapshot["step"])
         self._interventions = int(tally["interventions"])
         self._proposed = [int(v) for v in tally["proposed"]]
-        self._owed = int(snapshot.get("owed", 0))
         self._pending = None
         self._forget = []
 
@@ -287,10 +282,9 @@ class Interaction:
             intervened = wanted is not None and wanted != proposed
 
         next_obs, reward, terminated, truncated, _info = self.env.step(int(executed))
-        self.settle()
         self._apply_forgetting()
         if self.condition is not Condition.AUTONOMOUS:
-            self._learn(obs, int(executed))
+            self.learner.learn(obs, int(executed))
         self._interventions += int(intervened)
         self._proposed[proposed] += 1
 
@@ -316,45 +310,6 @@ class Interaction:
             next_obs, _info = self.env.reset()
         self._obs = np.asarray(next_obs, dtype=np.float32)
         return record
-
-    def _learn(self, obs: np.ndarray, executed: int) -> None:
-        if self._deferring is not None:
-            self._owed = self._deferring.learn_urgent(obs, executed)
-        else:
-            self.learner.learn(obs, executed)
-
-    @property
-    def owed(self) -> int:
-        """Updates owed by the last decision (run by :meth:`settle`): its regular round, and the
-        surprise updates the learner put off because its next proposal does not need them."""
-        deferring = self._deferring
-        return self._owed + (0 if deferring is None else deferring.surprise_owed)
-
-    @property
-    def owes(self) -> bool:
-        """Whether the last decision left learner work for :meth:`settle` (updates or a refit)."""
-        deferring = self._deferring
-        return bool(self._owed) or (deferring is not None and deferring.owes)
-
-    def settle(self) -> int:
-        """Run the updates the last decision owes; how many ran (0: none were owed).
-
-        With deferred rounds the order of updates is always: decision *n*'s surprise updates, the
-        proposal for *n* + 1, decision *n*'s regular round, decision *n* + 1's surprise updates...
-        whenever ``settle`` is called (after the response, or at the start of the next decision),
-        so a replay of the log gets the same learner bit for bit. (While the tree makes the
-        proposal, the surprise updates may run after it too: it does not depend on them, and the
-        networks' guess at its input is taken once they have run, so nothing else changes.) Call
-        it only once the next proposal has been made.
-        """
-        owed, self._owed = self._owed, 0
-        deferring = self._deferring
-        if deferring is None:
-            return owed
-        surprises = deferring.surprise_owed
-        if owed or deferring.owes:
-            deferring.catch_up(owed)
-        return owed + surprises
 
     def step(self, supervisor: Supervisor | None) -> StepRecord:
         """One full step with a supervisor callable (``None``: nobody is asked)."""

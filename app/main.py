@@ -18,7 +18,6 @@ from app.config import Settings
 from app.live.clock import Clock
 from app.web import api, docs, events, login, pages, progress, review, studies, study_pages
 from app.web.errors import BodySizeLimit, install_error_handlers
-from app.web.fast import FastDecisions, FastStats
 from app.web.lifespan import make_lifespan
 from app.web.security import Guard
 
@@ -35,17 +34,17 @@ def _signed_in(request: Request) -> dict[str, Any]:
 
 
 class Studio(FastAPI):
-    """FastAPI behind our three bare ASGI layers: the guard, the body limit, the decision's fast path.
+    """FastAPI behind our two bare ASGI layers, outermost first: the guard, then the body limit.
 
-    They run in front of the whole of FastAPI's own stack (its error, body-limit and telemetry
-    layers, Starlette's app), not inside it as ``add_middleware`` would put them, so that a decision
-    the fast path answers runs none of it (``docs/scaling.md``, "The decision's own CPU"). Every other
-    request goes on through the guard and the body limit to FastAPI as before.
+    They run in front of the whole of FastAPI's own stack (its error layer, Starlette's app), not
+    inside it as ``add_middleware`` would put them, so that every answer passes the guard, a 500
+    from Starlette's error layer too (it gets the security headers), and a body too large is
+    refused before anything of FastAPI's runs. The later limits on a request's body (its time)
+    go beside the body limit.
     """
 
     front: ASGIApp
-    """The guard, then the body limit, then (if switched on) the fast path, then :meth:`behind`."""
-    fast: FastDecisions | None = None
+    """The guard, then the body limit, then :meth:`behind`."""
 
     async def __call__(self, scope: Scope, receive: Receive, send: Send) -> None:
         scope["app"] = self  # as Starlette's own ``__call__`` sets it: the layers read the state
@@ -55,13 +54,10 @@ class Studio(FastAPI):
         """FastAPI's stack, as a plain FastAPI app would run the request."""
         await super().__call__(scope, receive, send)
 
-    def put_in_front(self, settings: Settings, stats: FastStats) -> None:
+    def put_in_front(self, settings: Settings) -> None:
         """Build :attr:`front` (once, at creation)."""
-        inner: ASGIApp = self.behind
-        if settings.fast_decisions:
-            inner = self.fast = FastDecisions(inner, stats=stats)
         overrides = {"/api/models": settings.max_model_bytes}
-        inner = BodySizeLimit(inner, max_bytes=settings.max_body_bytes, overrides=overrides)
+        inner = BodySizeLimit(self.behind, max_bytes=settings.max_body_bytes, overrides=overrides)
         self.front = Guard(inner, allowed_hosts=settings.allowed_hosts)  # outermost: runs first
 
 
@@ -83,8 +79,7 @@ def create_app(settings: Settings | None = None, *, clock: Clock | None = None) 
     app.state.templates = templates
     app.state.reviews = review.ReviewCache()
     install_error_handlers(app)
-    app.state.fast = FastStats()  # what the decision's fast path answered, and what it passed on
-    app.put_in_front(settings, app.state.fast)
+    app.put_in_front(settings)
     for router in (
         api.router,
         events.router,

@@ -1,126 +1,142 @@
 """Running the app under uvicorn: in the foreground (``sparc serve``) or in a thread (tests, benchmarks).
 
-uvicorn's own limits close idle keep-alive connections and bound concurrent connections; two more
-are ours (:func:`guarded_httptools`): a request head must arrive whole within
-``request_head_timeout_s`` (uvicorn never closes a connection that sent nothing, or half a head)
-and be at most ``max_header_bytes`` (uvicorn's httptools parser has no limit: a 200 MB header was
-accepted). With h11 (the pure-Python fallback), ``h11_max_incomplete_event_size`` bounds the head.
+uvicorn's own settings close idle keep-alive connections (``keep_alive_s``), bound open
+connections and requests in flight (``max_connections``: 503 beyond) and bound how long shutdown
+waits. What they do not bound is a request's head: uvicorn never closes a connection that sent
+nothing, or half a head, and its httptools parser takes a head of any size (a 200 MB header was
+accepted). :class:`HeadGuard` is the one thing of ours at that level: a wrapper around uvicorn's
+own protocol (it holds one and hands it every call) that runs a second httptools parser over the
+same bytes, only to know where each request's head begins and ends. A head must arrive whole
+within ``request_head_timeout_s`` of its first byte (or of the connection, for the first) and be
+at most ``max_header_bytes``; else the connection is closed (with a 431 for a head too large).
+Limits per client address (a later need) belong here too: the wrapper sees each connection open.
 """
 
 from __future__ import annotations
 
 import asyncio
-import gc
-import importlib.util
 import socket
 import threading
 import time
-from typing import Any
+from typing import Any, cast
 
+import httptools
 import uvicorn
+from uvicorn.protocols.http.httptools_impl import HttpToolsProtocol
 
 from app.config import Settings
 
-
-def fast_stack() -> tuple[str, str]:
-    """uvicorn's ``(http, loop)``: httptools and uvloop when installed, else h11 and asyncio."""
-    http = "httptools" if importlib.util.find_spec("httptools") else "h11"
-    loop = "uvloop" if importlib.util.find_spec("uvloop") else "asyncio"
-    return http, loop
+#: What a head too large gets before the connection closes.
+TOO_LARGE = b"HTTP/1.1 431 Request Header Fields Too Large\r\ncontent-length: 0\r\nconnection: close\r\n\r\n"
 
 
-class JoinedWrites:
-    """A transport that joins the writes of one turn of the event loop into one (``write`` last).
+class HeadGuard(asyncio.Protocol):
+    """uvicorn's httptools protocol, with a bound on each request head's size and on its time.
 
-    uvicorn writes a response's head and its body separately, one ``send`` system call each (on
-    loopback each also wakes the client): 14% of the server's GIL-held time at load. Held until
-    the end of the loop's turn, they go out together; nothing waits longer than that turn, and a
-    ``close`` writes what is held first.
+    Built by uvicorn with its protocol's arguments (:func:`head_guard` gives it the bounds), it
+    makes uvicorn's protocol with them and passes every event on; only a head that breaks a bound
+    stops here. Its own parser sees the bytes first and calls :meth:`on_message_begin`,
+    :meth:`on_url`, :meth:`on_header`, :meth:`on_headers_complete` (httptools' callbacks).
     """
 
-    def __init__(self, transport: asyncio.Transport, loop: asyncio.AbstractEventLoop) -> None:
-        self._transport, self._loop = transport, loop
-        self._held: list[bytes] = []
+    max_head_bytes = 16 * 1024
+    head_timeout_s = 10.0
 
-    def write(self, data: bytes) -> None:
-        if not self._held:
-            self._loop.call_soon(self.flush)
-        self._held.append(bytes(data))
+    def __init__(self, **uvicorn_args: Any) -> None:
+        self.inner = HttpToolsProtocol(**uvicorn_args)
+        self.parser: httptools.HttpRequestParser | None = httptools.HttpRequestParser(self)
+        """``None`` once the connection is no longer watched (upgraded, or refused by uvicorn)."""
+        self.transport: asyncio.Transport | None = None
+        self.in_head = True
+        self.raw_bytes = 0
+        """Bytes received while the current head was not yet whole."""
+        self.part_bytes = 0
+        """The current head's URL and headers, as the parser finished each."""
+        self.too_large = False
+        self.timer: asyncio.TimerHandle | None = None
 
-    def flush(self) -> None:
-        """Write what is held now."""
-        if self._held:
-            data, self._held = b"".join(self._held), []
-            if not self._transport.is_closing():
-                self._transport.write(data)
+    # -- the connection, passed on ---------------------------------------------------------------
 
-    def close(self) -> None:
-        self.flush()
-        self._transport.close()
+    def connection_made(self, transport: asyncio.BaseTransport) -> None:
+        self.transport = cast(asyncio.Transport, transport)  # uvloop's is one without the base class
+        self.inner.connection_made(self.transport)
+        self._start_clock()  # a connection that sends nothing is closed too
 
-    def abort(self) -> None:
-        self._held = []
-        self._transport.abort()
-
-    def __getattr__(self, name: str) -> Any:
-        return getattr(self._transport, name)
-
-
-def guarded_httptools(max_head_bytes: int, head_timeout_s: float) -> type[asyncio.Protocol]:
-    """uvicorn's httptools protocol with a bound on a request head's size and on the time to send it."""
-    from uvicorn.protocols.http.httptools_impl import HttpToolsProtocol
-
-    class GuardedHttpTools(HttpToolsProtocol):
-        _in_head = True
-        _head_bytes = 0
-        _head_timer: asyncio.TimerHandle | None = None
-
-        def connection_made(self, transport: asyncio.Transport) -> None:  # type: ignore[override]
-            super().connection_made(transport)
-            # Every write of the connection, the protocol's and its responses', in order.
-            self.transport = JoinedWrites(transport, self.loop)  # type: ignore[assignment]
-            self._await_head()
-
-        def _await_head(self) -> None:
-            self._in_head, self._head_bytes = True, 0
-            if self._head_timer is not None:
-                self._head_timer.cancel()
-            self._head_timer = self.loop.call_later(head_timeout_s, self._head_too_slow)
-
-        def _head_too_slow(self) -> None:
-            if self._in_head and not self.transport.is_closing():
+    def data_received(self, data: bytes) -> None:
+        if self.parser is not None:
+            try:
+                self.parser.feed_data(data)
+            except (httptools.HttpParserUpgrade, httptools.HttpParserError):
+                self._stop_watching()  # uvicorn upgrades, or answers 400 and closes
+            if self.in_head:
+                self.raw_bytes += len(data)
+            if (self.too_large or self.raw_bytes > self.max_head_bytes) and self.transport is not None:
+                self.transport.write(TOO_LARGE)
                 self.transport.close()
+                self._stop_watching()
+                return
+        self.inner.data_received(data)
 
-        def data_received(self, data: bytes) -> None:
-            super().data_received(data)
-            if self._in_head and not self.transport.is_closing():
-                # Bytes of a head not yet complete: refuse past the bound, before it grows on.
-                self._head_bytes += len(data)
-                if self._head_bytes > max_head_bytes:
-                    self.transport.write(
-                        b"HTTP/1.1 431 Request Header Fields Too Large\r\ncontent-length: 0\r\n"
-                        b"connection: close\r\n\r\n"
-                    )
-                    self.transport.close()
+    def eof_received(self) -> None:
+        self.inner.eof_received()
 
-        def on_headers_complete(self) -> None:
-            self._in_head = False
-            if self._head_timer is not None:
-                self._head_timer.cancel()
-                self._head_timer = None
-            super().on_headers_complete()
+    def connection_lost(self, exc: Exception | None) -> None:
+        self._stop_watching()
+        self.inner.connection_lost(exc)
 
-        def on_response_complete(self) -> None:
-            super().on_response_complete()
-            if not self.transport.is_closing():
-                self._await_head()
+    def pause_writing(self) -> None:
+        self.inner.pause_writing()
 
-        def connection_lost(self, exc: Exception | None) -> None:
-            if self._head_timer is not None:
-                self._head_timer.cancel()
-            super().connection_lost(exc)
+    def resume_writing(self) -> None:
+        self.inner.resume_writing()
 
-    return GuardedHttpTools
+    # -- the parser's callbacks -----------------------------------------------------------------
+
+    def on_message_begin(self) -> None:
+        """A request's first byte: its head starts (and its clock, unless the connection's runs)."""
+        self.in_head, self.raw_bytes, self.part_bytes = True, 0, 0
+        self._start_clock()
+
+    def on_url(self, url: bytes) -> None:
+        self._count(len(url))
+
+    def on_header(self, name: bytes, value: bytes) -> None:
+        self._count(len(name) + len(value) + 4)  # ": " and CRLF
+
+    def _count(self, n: int) -> None:
+        self.part_bytes += n
+        self.too_large = self.too_large or self.part_bytes > self.max_head_bytes
+
+    def on_headers_complete(self) -> None:
+        """The head is whole: no bound applies to the rest of the request."""
+        self.in_head, self.raw_bytes, self.part_bytes = False, 0, 0
+        if self.timer is not None:
+            self.timer.cancel()
+            self.timer = None
+
+    # -- the clock -------------------------------------------------------------------------------
+
+    def _start_clock(self) -> None:
+        if self.timer is None and self.parser is not None:
+            self.timer = asyncio.get_running_loop().call_later(self.head_timeout_s, self._too_slow)
+
+    def _too_slow(self) -> None:
+        self.timer = None
+        if self.in_head and self.transport is not None and not self.transport.is_closing():
+            self.transport.close()
+
+    def _stop_watching(self) -> None:
+        self.parser = None
+        self.in_head = False
+        if self.timer is not None:
+            self.timer.cancel()
+            self.timer = None
+
+
+def head_guard(max_head_bytes: int, head_timeout_s: float) -> type[HeadGuard]:
+    """:class:`HeadGuard` with these bounds, for uvicorn's ``http`` setting."""
+    bounds = {"max_head_bytes": max_head_bytes, "head_timeout_s": head_timeout_s}
+    return type("HeadGuard", (HeadGuard,), bounds)
 
 
 def uvicorn_config(
@@ -134,21 +150,15 @@ def uvicorn_config(
     """The server's config: shutdown waits at most ``graceful_shutdown_s`` for open event streams."""
     from app.main import create_app
 
-    # The C parser and event loop cut the server's CPU per request (docs/web.md, "Speed").
-    http, loop = fast_stack()
-    protocol: Any = http
-    if http == "httptools":
-        protocol = guarded_httptools(settings.max_header_bytes, settings.request_head_timeout_s)
     return uvicorn.Config(
         create_app(settings, **app_kwargs),
         host=host or settings.host,
         port=settings.port if port is None else port,
         log_level=log_level,
-        http=protocol,
-        loop=loop,
+        http=head_guard(settings.max_header_bytes, settings.request_head_timeout_s),
+        loop="auto",  # uvloop where it is installed (not on Windows), else asyncio
         timeout_keep_alive=max(1, round(settings.keep_alive_s)),
         limit_concurrency=settings.max_connections,
-        h11_max_incomplete_event_size=settings.max_header_bytes,
         # A line per request costs CPU on the decision path; off unless asked for.
         access_log=settings.access_log,
         lifespan="on",
@@ -166,56 +176,11 @@ class Server(uvicorn.Server):
     each page is told the server is stopping, and reconnects when it is back.
     """
 
-    def __init__(self, config: uvicorn.Config, *, freeze_heap: bool = False) -> None:
-        super().__init__(config)
-        self.freeze_heap = freeze_heap
-        """Whether the heap as of the end of startup leaves the garbage collector's sight (below)."""
-        self.frozen: int | None = None
-        """How many objects that moved (None until then)."""
-
-    async def startup(self, sockets: list[socket.socket] | None = None) -> None:
-        if self.freeze_heap:
-            warm_up()  # before the sockets open: no request waits for it
-        await super().startup(sockets)
-        if self.freeze_heap and self.started:
-            self.frozen = freeze_heap()
-
     async def shutdown(self, sockets: list[socket.socket] | None = None) -> None:
         from app.web.events import end_streams
 
         end_streams(self.config.app)
         await super().shutdown(sockets)
-
-
-def warm_up() -> None:
-    """Import and run once what a live session's learner needs, so that it is loaded (and frozen,
-    :func:`freeze_heap`) at startup rather than by the first session: torch is imported on first
-    use, and it builds its operators' Python objects on their first call."""
-    import numpy as np
-
-    from app.learner import configure_torch, make_learner
-
-    configure_torch()
-    for name in ("sparc", "paper"):
-        learner = make_learner(name, seed=0)
-        for i in range(3):
-            obs = np.array([0.2 * i, 0.5, 0.1], dtype=np.float32)
-            learner.propose(obs)
-            learner.learn(obs, i % 3)
-
-
-def freeze_heap() -> int:
-    """Move every object alive now (the imported modules, the app, its services, the learners'
-    code after :func:`warm_up`) out of the garbage collector's generations; returns how many.
-
-    A full collection walks every tracked object, and torch, numpy, SQLAlchemy, FastAPI and
-    pydantic bring some hundreds of thousands: each took 145–190 ms of CPU under 200 live sessions,
-    a stall of every decision and event (``docs/scaling.md``, "The collector's pauses"). Frozen objects are
-    still freed when their count of references falls to zero; only a cycle among them is never
-    collected, and what the server builds at startup lives as long as the process anyway."""
-    gc.collect()
-    gc.freeze()
-    return gc.get_freeze_count()
 
 
 def free_port(host: str = "127.0.0.1") -> int:

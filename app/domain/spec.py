@@ -116,9 +116,6 @@ class SessionSpec:
     """From this step on (0-based) the simulated child is ``change_to``; ``None``: it never changes."""
     change_to: ProfileName | None = None
     """The paper's child the simulated child becomes at ``change_at``."""
-    deferred_rounds: bool = True
-    """The learner's regular replay rounds run after the next proposal (``docs/scaling.md``);
-    ``False`` (sessions stored before issue 15): inside the decision, as they did then."""
 
     def __post_init__(self) -> None:
         if self.change_to is not None:
@@ -167,8 +164,6 @@ class SessionSpec:
         if not isinstance(self.coach, bool):
             raise InvalidSpec(f"coach must be true or false, got {self.coach!r}")
         self._validate_change()
-        if not isinstance(self.deferred_rounds, bool):
-            raise InvalidSpec(f"deferred_rounds must be true or false, got {self.deferred_rounds!r}")
         return self
 
     def _validate_change(self) -> None:

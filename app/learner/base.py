@@ -54,28 +54,6 @@ class Forgets(Protocol):
 
 
 @runtime_checkable
-class DefersRounds(Protocol):
-    """A learner whose regular replay rounds may run after the next proposal (``docs/scaling.md``;
-    :class:`~app.engine.Interaction` drives it).
-
-    ``learn_urgent`` keeps the decision and takes what the next proposal needs (the surprise
-    updates, at the latest when the next proposal is made: ``surprise_owed`` counts those that
-    wait because that proposal does not need them); it returns the regular updates it owes.
-    ``catch_up`` runs what is owed: the waiting surprise updates first, then the regular ones.
-    """
-
-    def learn_urgent(self, obs: np.ndarray, executed_action: int) -> int: ...
-
-    @property
-    def surprise_owed(self) -> int: ...
-
-    @property
-    def owes(self) -> bool: ...
-
-    def catch_up(self, updates: int) -> None: ...
-
-
-@runtime_checkable
 class Standardises(Protocol):
     """A learner that standardises its inputs: states are compared in that space (warnings)."""
 

@@ -21,3 +21,7 @@ class LimitReached(LiveError):
 
 class NotOwner(Conflict):
     """Another server process drives the session (its lease has not expired) (HTTP 409)."""
+
+
+class TooLate(Conflict):
+    """The decision came after its proposal's deadline: the proposal runs (HTTP 409); nothing was changed."""

@@ -1,4 +1,4 @@
-"""Live sessions spread over several server processes on one database (``docs/scaling.md``, section 3).
+"""Live sessions spread over several server processes on one database: the :class:`Leases` policy.
 
 Each live session is driven by exactly one process: the one that holds its lease
 (:mod:`app.store.leases`). A process takes the lease when it first loads the session (creating it,
@@ -18,16 +18,17 @@ import os
 import socket
 import threading
 import uuid
+from collections.abc import Callable
 from datetime import UTC, datetime
-from typing import Any
+from typing import TYPE_CHECKING
 
-from app.domain import SessionSpec
 from app.live.clock import Clock
 from app.live.errors import NotOwner
-from app.live.service import LiveService
-from app.live.session import LiveSession, Outcome
-from app.store import SessionInfo, Store
-from app.store.leases import Leases
+from app.live.policies import Policy
+from app.store.leases import Leases as LeaseTable
+
+if TYPE_CHECKING:
+    from app.live.service import LiveService
 
 log = logging.getLogger(__name__)
 
@@ -40,7 +41,7 @@ def process_id() -> str:
 class Ownership:
     """This process's leases: taken, checked, renewed on a thread, released at the end."""
 
-    def __init__(self, leases: Leases, owner: str, clock: Clock, lease_s: float) -> None:
+    def __init__(self, leases: LeaseTable, owner: str, clock: Clock, lease_s: float) -> None:
         self.leases, self.owner, self.clock, self.lease_s = leases, owner, clock, lease_s
         self._held: dict[str, float] = {}
         """Session → when its lease runs out, as this process last renewed it (clock seconds)."""
@@ -91,7 +92,7 @@ class Ownership:
                 self._held[sid] = started + self.lease_s
         return lost
 
-    def start(self, on_lost: Any) -> None:
+    def start(self, on_lost: Callable[[str], None]) -> None:
         """Renew every third of the lease on a thread; ``on_lost(session_id)`` for each one lost."""
 
         def loop() -> None:
@@ -113,56 +114,33 @@ class Ownership:
         self.release()
 
 
-class LeasedLiveService(LiveService):
-    """A :class:`LiveService` that drives only the sessions whose lease this process holds."""
+class Leases(Policy):
+    """The live service drives only the sessions whose lease this process holds (``docs/scaling.md``)."""
 
-    def __init__(self, store: Store, *args: Any, lease_s: float, owner: str | None = None, **kw: Any):
-        super().__init__(store, *args, **kw)
-        self.ownership = Ownership(store.leases, owner or process_id(), self.clock, lease_s)
+    def __init__(self, leases: LeaseTable, clock: Clock, *, lease_s: float, owner: str | None = None) -> None:
+        self.ownership = Ownership(leases, owner or process_id(), clock, lease_s)
 
-    def start(self) -> None:
-        self.ownership.start(self._lost)
-        super().start()
+    def start(self, service: LiveService) -> None:
+        """Renew the leases on a thread; a session whose lease was lost is dropped from memory."""
+
+        def lost(session_id: str) -> None:
+            log.warning("lost the lease of session %s: another server process drives it", session_id)
+            service.forget(session_id)
+
+        self.ownership.start(lost)
 
     def stop(self) -> None:
-        super().stop()
+        """Stop renewing and hand every session on (release the leases)."""
         self.ownership.stop()
 
-    def create(self, spec: SessionSpec, *, owner: str | None = None) -> SessionInfo:
-        info = super().create(spec, owner=owner)
-        try:
-            self.ownership.claim(info.id)
-        except NotOwner:  # another process loaded it in the moment between: it drives it
-            self._lost(info.id)
-        return info
+    def take(self, session_id: str) -> None:
+        """Take the session's lease before it is loaded (or once it is created)."""
+        self.ownership.claim(session_id)
 
-    def decide(self, session_id: str, proposal_id: str, action: str | int | None, **kw: Any) -> Outcome:
-        if self.registry.get(session_id) is not None:  # loaded: the lease must still be this process's
-            self.ownership.check(session_id)
-        return super().decide(session_id, proposal_id, action, **kw)
+    def check(self, session_id: str) -> None:
+        """Refuse a change unless this process still holds the lease (no database read)."""
+        self.ownership.check(session_id)
 
-    def end(self, session_id: str) -> SessionInfo:
-        info = super().end(session_id)
+    def dropped(self, session_id: str) -> None:
+        """Release the lease of a session that ended."""
         self.ownership.release(session_id)
-        return info
-
-    def _load(self, session_id: str) -> LiveSession | None:
-        self.ownership.claim(session_id)  # before the rebuild: nobody else drives it meanwhile
-        live = super()._load(session_id)
-        if live is None:  # it has ended: nobody drives it
-            self.ownership.release(session_id)
-        return live
-
-    def _warm(self, session_id: str) -> None:
-        try:
-            self._live(session_id)
-        except NotOwner:
-            pass  # another process drives it
-        except Exception:
-            log.exception("could not resume session %s", session_id)
-
-    def _lost(self, session_id: str) -> None:
-        live = self.registry.get(session_id)
-        if live is not None:
-            log.warning("lost the lease of session %s: another server process drives it", session_id)
-            self.registry.evict(live)

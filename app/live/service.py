@@ -1,33 +1,46 @@
 """The live sessions' facade: what the routes call. Commit first, then tell the session, then publish.
 
-Each call takes the session's lock, applies a due time-out first (so a late timer never lets a
-decision slip in after the deadline), asks the session's state machine (:mod:`app.live.session`)
-what to do, commits that through the store, hands the committed result back to the session and
-only then publishes events. A session is loaded from its log on first use after a restart
-(:mod:`app.live.loading`): its pending proposal keeps its id and deadline, or gets a fresh countdown.
+One path for everything that touches a session in memory (:meth:`LiveService._session`): load it
+from its log if needed (:mod:`app.live.loading`), take its lock, and only then look at it or
+change it. Under the lock a call asks the session's state machine (:mod:`app.live.session`) what
+to do, commits that through the store's one writer thread, hands the committed result back to the
+session, and only then publishes events. The lock is a session's one owner at a time: a decision
+(the page's form, a script's JSON, both through :meth:`decide`), a time-out, a pause, a read.
 
-Everything here blocks: call it from worker threads, never from the event loop."""
+Decisions and time-outs run on the live workers (:meth:`submit`; the web layer awaits them there,
+the deadline timer hands its time-outs to them); the other calls run in the caller's thread.
+Expiry runs from the deadline timer only: reads (:meth:`get`, :meth:`proposal`,
+:meth:`snapshot`, :meth:`list_sessions`) never run a step, commit or publish (loading a session
+not in memory stores a fresh countdown when its deadline passed while the server was down, and
+runs no step), and a decision that comes after the deadline is :class:`~app.live.errors.TooLate`
+whether or not the timer has run yet.
+
+What a server adds (limits, the idle pause, the attention guard's pause, studies, leases) comes in
+as :mod:`policies <app.live.policies>`, whose hooks this class calls at fixed points.
+
+Everything here blocks: call it from worker threads, never from the event loop.
+"""
 
 from __future__ import annotations
 
 import contextlib
 import logging
-from collections.abc import Callable
+import threading
+from collections.abc import Callable, Iterator, Sequence
 from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import replace
 from datetime import UTC, datetime
-from typing import Any, TypeVar
+from typing import Any, ParamSpec, TypeVar
 
 from app.config import DECISION_WORKERS
-from app.domain import Action, Condition, Decision, SessionSpec, Status
+from app.domain import Action, Decision, SessionSpec, Status
 from app.engine import StepRecord
-from app.live.admission import Admission
 from app.live.broker import Broker, Event, EventKind
 from app.live.clock import Clock, SystemClock
-from app.live.errors import Conflict, InvalidRequest
+from app.live.errors import Conflict, InvalidRequest, NotOwner
 from app.live.loading import rebuild
+from app.live.policies import AttentionPause, Policy
 from app.live.registry import Registry
-from app.live.rounds import Settler
 from app.live.session import Exclusion, LiveSession, Outcome, PendingProposal, judge_repeat, step_of
 from app.live.snapshot import Snapshot
 from app.live.timer import DeadlineTimer
@@ -37,13 +50,18 @@ from app.store import InvalidSpec, SessionInfo, StepNotRun, StorageUnavailable, 
 
 log = logging.getLogger(__name__)
 T = TypeVar("T")
+P = ParamSpec("P")
 
 #: The longest reason an exclusion may give.
 REASON_MAX = 500
 
 
 class LiveService:
-    """All live sessions of one process; thread-safe."""
+    """All live sessions of one process; thread-safe.
+
+    ``policies``: the rules this server adds (:mod:`app.live.policies`); by default the attention
+    guard's pause only, which every session's settings ask for.
+    """
 
     def __init__(
         self,
@@ -54,57 +72,48 @@ class LiveService:
         history_steps: int = 400,
         workers: int = DECISION_WORKERS,
         shelf: ModelShelf | None = None,
-        max_running_per_user: int | None = None,
-        max_running: int | None = None,
-        idle_pause_s: float | None = None,
+        policies: Sequence[Policy] = (AttentionPause(),),
     ) -> None:
         self.store = store
         self.shelf = shelf  # the models folder sessions choose a pretrained model from by name
         self.broker = broker or Broker()
         self.clock: Clock = clock or SystemClock()
-        self.admission = Admission(
-            self.clock,
-            max_running_per_user=max_running_per_user,
-            max_running=max_running,
-            idle_pause_s=idle_pause_s,
-        )
         self.history_steps = history_steps
+        self.policies = tuple(policies)
         self.registry = Registry()
         self._executor = ThreadPoolExecutor(max_workers=workers, thread_name_prefix="sparc-live")
-        self.settler = Settler()
-        """Runs the learner's owed rounds while the workers are idle (``app/live/rounds.py``)."""
         self._timer = DeadlineTimer(self.clock, self._on_due)
+        self._starting = threading.Lock()
+        """Held while a session is created or resumed, so that two starts cannot both pass the limits."""
 
     # == lifecycle ================================================================================
 
     def start(self) -> None:
-        """Start the deadline timer and reload the sessions that were running (in the background)."""
+        """Start the deadline timer and the policies, reload the running sessions (in the background)."""
         self._timer.start()
+        for policy in self.policies:
+            policy.start(self)
         for info in self.store.list_sessions(status=Status.RUNNING):
             self.submit(self._warm, info.id)
 
-    def submit(self, fn: Callable[..., T], /, *args: Any, **kwargs: Any) -> Future[T]:
-        """Run ``fn`` on one of the live workers (the web layer's one hop per decision)."""
-        return self.settler.submit(self._executor, fn, *args, **kwargs)  # the owed rounds wait for it
+    def submit(self, fn: Callable[P, T], /, *args: P.args, **kwargs: P.kwargs) -> Future[T]:
+        """Run ``fn`` on one of the live workers, where decisions and time-outs run."""
+        return self._executor.submit(fn, *args, **kwargs)
 
     def stop(self) -> None:
-        """Stop the timer and the workers, close every event stream."""
+        """Stop the timer, the workers and the policies, close every event stream."""
         self._timer.stop()
         self._executor.shutdown(wait=True, cancel_futures=True)
-        self.settler.close()
+        for policy in self.policies:
+            policy.stop()
         self.broker.close()
 
-    # == reads ====================================================================================
+    # == reads: no step, no commit, no event ======================================================
 
     def get(self, session_id: str) -> SessionInfo:
-        """A session's current record (applying a due time-out first)."""
-        live = self._live(session_id)
-        if live is None:
-            return self.store.get_session(session_id)
-        with live.lock:
-            self.admission.touch(live.id)
-            self._expire(live)
-            return live.info
+        """A session's current record."""
+        with self._locked(session_id) as live:
+            return self.store.get_session(session_id) if live is None else live.info
 
     def owner(self, session_id: str) -> str | None:
         """Who created the session (from memory if it is live); :class:`SessionNotFound` if none."""
@@ -114,39 +123,29 @@ class LiveService:
     def list_sessions(
         self, *, owner: str | None = None, limit: int | None = None, offset: int = 0, **filters: Any
     ) -> list[SessionInfo]:
-        """Sessions (of ``owner``), oldest first, a page of them, with the time-outs due by now
-        applied (and, for a live one, its attention figures)."""
-        self.expire_due()
+        """Sessions (of ``owner``), oldest first, a page of them, as stored (and, for a live one,
+        with its attention figures)."""
         found = self.store.list_sessions(owner=owner, limit=limit, offset=offset, **filters)
         return [self._attended(info) for info in found]
 
     def _attended(self, info: SessionInfo) -> SessionInfo:
-        live = self.registry.get(info.id)
-        if live is None:
-            return info
-        with live.lock:
-            return replace(info, attention=live.info.attention)
+        with self._locked(info.id, load=False, asked=False) as live:
+            return info if live is None else replace(info, attention=live.info.attention)
 
     def proposal(self, session_id: str) -> PendingProposal:
         """The pending proposal; :class:`Conflict` when the session is paused or ended."""
-        live = self._require(session_id)
-        with live.lock:
-            self.admission.touch(live.id)
-            self._expire(live)
+        with self._session(session_id) as live:
             if live.status is not Status.RUNNING or live.proposal is None:
                 raise Conflict(f"the session is {live.status}: it has no pending proposal")
             return live.proposal
 
     def snapshot(self, session_id: str) -> Snapshot:
         """The session as of now, for a new event stream or a page."""
-        live = self._live(session_id)
-        if live is None:  # an ended session: straight from the log
-            info = self.store.get_session(session_id)
-            history = self.store.steps(session_id, start=max(0, info.step_count - self.history_steps))
-            return Snapshot(0, info, None, history, self._now())
-        with live.lock:
-            self.admission.touch(live.id)
-            self._expire(live)
+        with self._locked(session_id) as live:
+            if live is None:  # an ended session: straight from the log
+                info = self.store.get_session(session_id)
+                start = max(0, info.step_count - self.history_steps)
+                return Snapshot(0, info, None, self.store.steps(session_id, start=start), self._now())
             proposal = live.proposal if live.status is Status.RUNNING else None
             return Snapshot(live.seq, live.info, proposal, list(live.history), self._now())
 
@@ -158,21 +157,27 @@ class LiveService:
 
     def create(self, spec: SessionSpec, *, owner: str | None = None) -> SessionInfo:
         """Create a session (``owner``: who), make its first proposal and start its countdown."""
-        with self.admission.lock:  # the limits are checked and the session created as one step
-            self.admission.check(self.store, owner)
+        with self._starting:  # the limits are checked and the session created as one step
+            for policy in self.policies:
+                policy.may_start(owner)
             try:
                 info, interaction = start_session(self.store, spec, shelf=self.shelf, owner=owner)
             except StorageUnavailable:
                 raise  # not the request's fault: 503, try again
             except (InvalidSpec, StoreError) as exc:  # e.g. a missing or unfit pretrained model
                 raise InvalidRequest(str(exc)) from None
+            try:
+                for policy in self.policies:
+                    policy.take(info.id)
+            except NotOwner:  # another process loaded it in the moment between: it drives it
+                return info
             setbacks = self.store.setbacks(prior_sessions(self.store, info))
             live = LiveSession(info, interaction, (), self.history_steps, setbacks=setbacks)
-            with live.lock:
-                self.admission.touch(live.id)
-                self._propose(live, live.make_proposal(self._now()))
-                self.registry.add(live)
-        return live.info
+            # Nobody else can reach it before it is in the registry: no lock needed until then.
+            self._seen(live.id)
+            self._propose(live, live.make_proposal(self._now()))
+            self.registry.add(live)
+            return live.info
 
     def decide(
         self,
@@ -183,23 +188,23 @@ class LiveService:
         response_time_ms: float | None = None,
         decided_by: str | None = None,
     ) -> Outcome:
-        """Apply a supervisor's decision to a proposal (``None`` or the proposed action accepts)."""
+        """Apply a supervisor's decision to a proposal (``None`` or the proposed action accepts).
+
+        The one decision path, whoever asks (the live page, a script, the CLI's client): the
+        web layer runs it on a live worker (:meth:`submit`)."""
         try:
             requested = None if action is None else Action.parse(action)
         except ValueError as exc:
             raise InvalidRequest(str(exc)) from None
-        live = self._require(session_id)
-        live.check_answer(requested)
-        with live.lock:
-            self.admission.touch(live.id)
-            self._expire(live)
+        with self._session(session_id, change=True) as live:
+            live.check_answer(requested)
             repeated = live.repeat(proposal_id, requested) or self._repeat_from_log(
                 live, proposal_id, requested
             )
             if repeated is not None:
                 return repeated
-            pending = live.check_pending(proposal_id)
             now = self._now()
+            pending = live.check_pending(proposal_id, now)  # TooLate past the deadline
             answer = pending.action if requested is None else requested
             if response_time_ms is None:
                 response_time_ms = max(0.0, (now - pending.proposed_at).total_seconds() * 1000)
@@ -216,15 +221,13 @@ class LiveService:
         reason = reason.strip() if isinstance(reason, str) else ""
         if not 0 < len(reason) <= REASON_MAX:
             raise InvalidRequest(f"reason must be 1 to {REASON_MAX} characters of text, got {reason!r}")
-        live = self._live(session_id)
-        if live is None:
-            info = self.store.get_session(session_id)
-            record, _ = self.store.exclude_step(
-                session_id, step, reason=reason, before_step=info.step_count, at=self._now()
-            )
-            return Exclusion(record, False)
-        with live.lock:
-            self._expire(live)
+        with self._locked(session_id, change=True) as live:
+            if live is None:
+                info = self.store.get_session(session_id)
+                record, _ = self.store.exclude_step(
+                    session_id, step, reason=reason, before_step=info.step_count, at=self._now()
+                )
+                return Exclusion(record, False)
             try:
                 record, changed = self.store.exclude_step(
                     session_id, step, reason=reason, before_step=live.interaction.step_index, at=self._now()
@@ -236,52 +239,115 @@ class LiveService:
                 self._publish(live, "exclusion", (record, live.info))
             return exclusion
 
-    def expire_due(self) -> int:
-        """Apply every time-out that is due now (the timer does this; tests call it by hand)."""
-        expired = 0
-        for live in self.registry.all():
-            if live.due(self._now()):
-                with live.lock:
-                    expired += self._expire(live)
-        return expired
-
     def pause(self, session_id: str) -> SessionInfo:
         """Stop the countdown; the proposal stays pending without a deadline (idempotent)."""
-        return self._set_status(session_id, Status.PAUSED)
+        with self._session(session_id, change=True) as live:
+            return self._change_status(live, Status.PAUSED)
 
     def resume(self, session_id: str) -> SessionInfo:
         """Restart the countdown of a paused session with a fresh deadline (idempotent)."""
-        return self._set_status(session_id, Status.RUNNING)
+        with self._starting, self._session(session_id, change=True) as live:
+            if live.status is Status.PAUSED:
+                for policy in self.policies:
+                    policy.may_start(live.owner)
+            return self._change_status(live, Status.RUNNING)
 
     def end(self, session_id: str) -> SessionInfo:
         """End a session: no more proposals (idempotent)."""
-        live = self._live(session_id)
-        if live is None:
-            info = self.store.get_session(session_id)
-            return info if info.status is Status.ENDED else self.store.set_status(session_id, Status.ENDED)
-        with live.lock:
-            self._expire(live)
-            info = self._set_status_locked(live, Status.ENDED)
-        self.registry.evict(live)
+        with self._locked(session_id, change=True) as live:
+            if live is not None:
+                return self._change_status(live, Status.ENDED)
+        info = self.store.get_session(session_id)
+        if info.status is not Status.ENDED:
+            info = self.store.set_status(session_id, Status.ENDED)
+        for policy in self.policies:
+            policy.dropped(session_id)
         return info
+
+    def expire_due(self) -> int:
+        """Run every time-out that is due now, in this thread; how many ran (the timer does this
+        on the live workers, session by session; tests call it by hand)."""
+        now = self._now()
+        return sum(self._time_out(live.id) for live in self.registry.all() if live.due(now))
+
+    def forget(self, session_id: str) -> None:
+        """Drop a session from memory (its next use rebuilds it from the log; leases: another
+        process took it over)."""
+        live = self.registry.get(session_id)
+        if live is not None:
+            self.registry.evict(live)
+
+    # == the one way to a session =================================================================
+
+    @contextlib.contextmanager
+    def _locked(
+        self, session_id: str, *, change: bool = False, load: bool = True, asked: bool = True
+    ) -> Iterator[LiveSession | None]:
+        """The session in memory, its lock held, the policies told; ``None`` if it is not live.
+
+        Every call that looks at or changes a session in memory comes through here, and this is
+        the only place that takes a session's lock. ``load``: rebuild it from its log if it is not
+        in memory (``None`` then means it has ended); ``asked``: someone asked about it (not the
+        timer, not a listing); ``change``: the policies may refuse (``check``).
+        """
+        while True:
+            live = self._live(session_id) if load else self.registry.get(session_id)
+            if live is None:
+                yield None
+                return
+            with live.lock:
+                if self.registry.get(session_id) is not live:
+                    continue  # dropped while this call waited for the lock (ended, or a failed commit)
+                if asked:
+                    self._seen(session_id)
+                if change:
+                    for policy in self.policies:
+                        policy.check(session_id)
+                yield live
+                return
+
+    @contextlib.contextmanager
+    def _session(self, session_id: str, *, change: bool = False) -> Iterator[LiveSession]:
+        """:meth:`_locked` for a session that must be live: :class:`Conflict` when it has ended."""
+        with self._locked(session_id, change=change) as live:
+            if live is None:
+                info = self.store.get_session(session_id)  # raises SessionNotFound
+                raise Conflict(f"the session is {info.status}")
+            yield live
+
+    def _live(self, session_id: str) -> LiveSession | None:
+        """The session in memory, loaded from its log if needed; ``None`` if it has ended."""
+        return self.registry.get_or_load(session_id, self._load)
+
+    def _load(self, session_id: str) -> LiveSession | None:
+        """Rebuild a session from its log after a restart (or an eviction)."""
+        for policy in self.policies:
+            policy.take(session_id)  # before the rebuild: nobody else drives it meanwhile
+        rebuilt = rebuild(self.store, session_id, self._now(), self.history_steps)
+        if rebuilt is None:  # it has ended: nobody drives it
+            for policy in self.policies:
+                policy.dropped(session_id)
+            return None
+        live, fresh = rebuilt
+        assert live.proposal is not None
+        # Not in the registry yet (it keeps this session's other callers waiting): no lock needed.
+        if fresh:
+            self._propose(live, live.proposal)
+        elif live.status is Status.RUNNING:
+            self._schedule(live.id, live.proposal)
+        return live
+
+    def _warm(self, session_id: str) -> None:
+        try:
+            self._live(session_id)
+        except NotOwner:
+            pass  # another process drives it
+        except Exception:  # a broken session must not stop the others from loading
+            log.exception("could not resume session %s", session_id)
 
     # == under the session's lock =================================================================
 
-    def _set_status(self, session_id: str, status: Status) -> SessionInfo:
-        live = self._require(session_id)
-        if status is Status.RUNNING and live.status is Status.PAUSED:
-            with self.admission.lock:
-                self.admission.check(self.store, live.info.owner)
-                with live.lock:
-                    self.admission.touch(live.id)
-                    return self._set_status_locked(live, status)
-        with live.lock:
-            self.admission.touch(live.id)
-            if status is Status.PAUSED:
-                self._expire(live)
-            return self._set_status_locked(live, status)
-
-    def _set_status_locked(self, live: LiveSession, status: Status) -> SessionInfo:
+    def _change_status(self, live: LiveSession, status: Status) -> SessionInfo:
         if live.status is status:
             return live.info
         if live.status is Status.ENDED:
@@ -294,14 +360,16 @@ class LiveService:
             pending = replace(live.proposal, deadline=None)
         elif status is Status.RUNNING:
             pending = live.restarted(now)
-        if status is Status.RUNNING:
-            live.guard.resumed()
         live.info = self.store.set_status(live.id, status, pending=pending)
         live.proposal = pending
         self._publish(live, "status", live.info)
         if status is Status.RUNNING and pending is not None:
             self._publish(live, "proposal", pending)
             self._schedule(live.id, pending)
+        if status is Status.ENDED:
+            self.registry.evict(live)
+            for policy in self.policies:
+                policy.dropped(live.id)
         return live.info
 
     def _propose(self, live: LiveSession, proposal: PendingProposal) -> None:
@@ -314,6 +382,7 @@ class LiveService:
     def _execute(
         self, live: LiveSession, answer: Decision, decided_at: datetime, decided_by: str | None = None
     ) -> Outcome:
+        """The step, its commit, its events, then what the policies make of it."""
         record, next_proposal = live.execute(answer, decided_at, decided_by)
         try:
             # The step and the proposal that follows it (id and deadline) are one transaction.
@@ -329,24 +398,39 @@ class LiveService:
         self._publish(live, "step", (record, live.info if self.broker.subscribers(live.id) else live.stored))
         self._publish(live, "proposal", next_proposal)
         self._schedule(live.id, next_proposal)
-        self.settler.later(live)  # what the learner owes, after the response, when the workers are idle
+        then = {policy.after_step(live, record) for policy in self.policies}
+        if Status.ENDED in then:
+            self._change_status(live, Status.ENDED)
+            return replace(outcome, next_proposal=None)
+        if Status.PAUSED in then:
+            self._change_status(live, Status.PAUSED)
+            return replace(outcome, next_proposal=live.proposal)
         return outcome
 
-    def _expire(self, live: LiveSession) -> int:
-        """Run the pending proposal if its deadline passed; returns how many steps ran (0 or 1)."""
-        if not live.due(self._now()):
-            return 0
-        if self.admission.unwatched(live.id, self.broker.subscribers(live.id)):
-            # Nobody is there to see it: pause instead of running steps nobody supervises.
-            self._set_status_locked(live, Status.PAUSED)
-            return 0
-        assert live.proposal is not None and live.proposal.deadline is not None
-        outcome = self._execute(live, Decision(None, None), decided_at=live.proposal.deadline)
-        if live.guard.should_pause() and live.stored.spec.condition is Condition.SUPERVISED:
-            # Nobody seems to be supervising: the proposal after the time-outs waits, paused.
-            live.guard.pausing(outcome.step.step)
-            self._set_status_locked(live, Status.PAUSED)
-        return 1
+    def _time_out(self, session_id: str) -> int:
+        """Run the pending proposal if its deadline passed; how many steps ran (0 or 1)."""
+        with self._locked(session_id, change=True, load=False, asked=False) as live:
+            if live is None or not live.due(self._now()):
+                return 0  # decided, paused or ended meanwhile: a stale deadline does nothing
+            if not all(policy.at_deadline(live) for policy in self.policies):
+                self._change_status(live, Status.PAUSED)  # nobody is there to see it run
+                return 0
+            assert live.proposal is not None and live.proposal.deadline is not None
+            self._execute(live, Decision(None, None), decided_at=live.proposal.deadline)
+            return 1
+
+    def _on_due(self, session_id: str) -> None:
+        # On the timer's thread: the time-out itself runs on a live worker.
+        with contextlib.suppress(RuntimeError):  # the executor is shutting down
+            self.submit(self._timed_out, session_id)
+
+    def _timed_out(self, session_id: str) -> None:
+        try:
+            self._time_out(session_id)
+        except NotOwner:
+            self.forget(session_id)  # another process drives it now
+        except Exception:
+            log.exception("time-out of session %s failed", session_id)
 
     def _repeat_from_log(
         self, live: LiveSession, proposal_id: str, requested: Action | None
@@ -369,52 +453,9 @@ class LiveService:
         if proposal.deadline is not None:
             self._timer.schedule(proposal.deadline.timestamp(), session_id)
 
-    # == loading ==================================================================================
-
-    def _require(self, session_id: str) -> LiveSession:
-        live = self._live(session_id)
-        if live is None:
-            info = self.store.get_session(session_id)  # raises SessionNotFound
-            raise Conflict(f"the session is {info.status}")
-        return live
-
-    def _live(self, session_id: str) -> LiveSession | None:
-        """The session in memory, loaded from its log if needed; ``None`` if it has ended."""
-        return self.registry.get_or_load(session_id, self._load)
-
-    def _load(self, session_id: str) -> LiveSession | None:
-        """Rebuild a session from its log after a restart (or an eviction)."""
-        rebuilt = rebuild(self.store, session_id, self._now(), self.history_steps)
-        if rebuilt is None:
-            return None
-        live, fresh = rebuilt
-        assert live.proposal is not None
-        with live.lock:
-            if fresh:
-                self._propose(live, live.proposal)
-            elif live.status is Status.RUNNING:
-                self._schedule(live.id, live.proposal)
-        self.settler.later(live)
-        return live
-
-    def _warm(self, session_id: str) -> None:
-        try:
-            self._live(session_id)
-        except Exception:  # a broken session must not stop the others from loading
-            log.exception("could not resume session %s", session_id)
-
-    def _on_due(self, session_id: str) -> None:
-        with contextlib.suppress(RuntimeError):  # the executor is shutting down
-            self.submit(self._expire_one, session_id)
-
-    def _expire_one(self, session_id: str) -> None:
-        try:
-            live = self.registry.get(session_id)
-            if live is not None:
-                with live.lock:
-                    self._expire(live)
-        except Exception:
-            log.exception("time-out of session %s failed", session_id)
+    def _seen(self, session_id: str) -> None:
+        for policy in self.policies:
+            policy.seen(session_id)
 
     def _now(self) -> datetime:
         return datetime.fromtimestamp(self.clock.now(), UTC)

@@ -15,8 +15,12 @@ then tells the session, then publishes. The rules, in one place:
   overrides. The first decision wins. An identical repeat of the decision taken returns the same
   outcome; any other decision on a decided or timed-out proposal is a :class:`Conflict` that says,
   in words, what happened.
-- At the deadline the proposal runs (``timed_out``, a passive acceptance), decided at the deadline.
-- Pausing keeps the proposal without a deadline; resuming gives it a fresh one; ending drops it.
+- At the deadline the proposal runs (``timed_out``, a passive acceptance), decided at the deadline,
+  when the deadline timer gets to it. A decision that comes after the deadline is
+  :class:`TooLate`, before the timer ran as after: the proposal is already the timer's.
+- Pausing keeps the proposal without a deadline; resuming gives it a fresh one (and the attention
+  guard counts time-outs again from none); ending drops it. A pause or an end that comes after the
+  deadline but before the timer wins: the proposal has not run, and it does not.
 - Excluding a decided step queues it to be forgotten before the next decision's learning
   (:meth:`~app.engine.Interaction.exclude`); the pending proposal stays as it was shown.
 """
@@ -32,7 +36,7 @@ from datetime import datetime, timedelta
 from app.domain import Action, Condition, Decision, DecisionKind, ProposalWarning, Status, WaitReason
 from app.engine import Interaction, State, StepRecord
 from app.live.attention import AttentionGuard
-from app.live.errors import Conflict, InvalidRequest
+from app.live.errors import Conflict, InvalidRequest, TooLate
 from app.sessions.countdown import window_for
 from app.sessions.warnings import WarningIndex
 from app.store import SessionInfo
@@ -117,7 +121,7 @@ class LiveSession:
         *,
         setbacks: Iterable[tuple[str, StepRecord]] = (),
     ):
-        self.lock = threading.RLock()
+        self.lock = threading.Lock()
         self.interaction = interaction
         self.proposal: PendingProposal | None = None
         self.history: deque[StepRecord] = deque(history, maxlen=size)
@@ -190,7 +194,9 @@ class LiveSession:
         )
 
     def restarted(self, now: datetime) -> PendingProposal:
-        """The pending proposal with its countdown starting again ``now`` (resume)."""
+        """The pending proposal with its countdown starting again ``now`` (resume: the supervisor is
+        back, so the attention guard counts time-outs again from none)."""
+        self.guard.resumed()
         if self.proposal is None:
             return self.make_proposal(now)
         window = self.proposal.window_s
@@ -216,14 +222,21 @@ class LiveSession:
         if requested is None and self._info.spec.condition is Condition.WIZARD:
             raise InvalidRequest("nothing is proposed in a wizard session: the decision must name an action")
 
-    def check_pending(self, proposal_id: str) -> PendingProposal:
-        """The pending proposal a decision may answer; :class:`Conflict` otherwise."""
+    def check_pending(self, proposal_id: str, now: datetime) -> PendingProposal:
+        """The pending proposal a decision at ``now`` may answer; :class:`Conflict` otherwise
+        (:class:`TooLate` once its deadline has passed)."""
         if self.status is not Status.RUNNING:
             raise Conflict(f"the session is {self.status}: it takes no decisions")
         pending = self.proposal
         if pending is None or proposal_id != pending.proposal_id:
             current = f"the one for step {pending.step}" if pending else "none"
             raise Conflict(f"that proposal is not pending (the pending proposal is {current})")
+        if self.due(now):
+            assert pending.deadline is not None and pending.action is not None  # a wizard's has no deadline
+            raise TooLate(
+                f"too late: this step timed out at {pending.deadline:%H:%M:%S} and the proposed "
+                f"{pending.action.label} runs (a passive acceptance)"
+            )
         return pending
 
     def execute(

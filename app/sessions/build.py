@@ -79,9 +79,7 @@ def build_interaction(spec: SessionSpec, pretrained_state: dict[str, Any] | None
             learner.load_state_dict(pretrained_state)
         except (KeyError, RuntimeError, ValueError, TypeError) as err:
             raise InvalidSpec(f"the pretrained model does not fit the {spec.learner} learner: {err}") from err
-    interaction = Interaction(
-        make_env(spec), learner, condition=spec.condition, defer_rounds=spec.deferred_rounds
-    )
+    interaction = Interaction(make_env(spec), learner, condition=spec.condition)
     interaction.reset(seed=spec.seed)
     return interaction
 

@@ -77,37 +77,6 @@ class UTCDateTime(TypeDecorator[datetime]):
             return value.replace(tzinfo=UTC)
         return value.astimezone(UTC)
 
-    def bind_processor(self, dialect: Dialect) -> Any:
-        """On SQLite, :meth:`process_bind_param` and the SQLite type's text in one function.
-
-        Every decision binds five of these; SQLAlchemy's composition of the two (a dict for the
-        format per value) cost 8.6 µs each by ``timeit`` here, this 4.2 (``docs/scaling.md``;
-        ``tests/store/test_prepared.py`` checks the text is the same). Another storage format, or
-        another database: the composition.
-        """
-        composed = super().bind_processor(dialect)
-        if (
-            composed is None
-            or dialect.name != "sqlite"
-            or getattr(self.impl_instance, "_storage_format", None) != _SQLITE_FORMAT
-        ):
-            return composed
-
-        def process(value: datetime | None) -> str | None:
-            if value is None:
-                return None
-            if not isinstance(value, datetime) or value.tzinfo is None:
-                return composed(value)  # the composition's own answer (or its error)
-            v = value.astimezone(UTC)
-            return _SQLITE_TEXT % (v.year, v.month, v.day, v.hour, v.minute, v.second, v.microsecond)
-
-        return process
-
-
-#: SQLAlchemy's default storage format of a SQLite ``DATETIME``, and the same as a positional format.
-_SQLITE_FORMAT = "%(year)04d-%(month)02d-%(day)02d %(hour)02d:%(minute)02d:%(second)02d.%(microsecond)06d"
-_SQLITE_TEXT = "%04d-%02d-%02d %02d:%02d:%02d.%06d"
-
 
 class Base(DeclarativeBase):
     """The declarative base; its metadata carries the naming convention."""
@@ -160,8 +129,10 @@ class SessionModel(Base):
     """Coach mode (``docs/coaching.md``); off for every session stored before it."""
     change_at: Mapped[int | None] = mapped_column(Integer())
     change_to: Mapped[str | None] = mapped_column(String(40))
-    deferred_rounds: Mapped[bool] = mapped_column(Boolean())
-    """The learner's regular rounds run after the next proposal (false for sessions from before)."""
+    deferred_rounds: Mapped[bool] = mapped_column(Boolean(), default=False)
+    """Whether the session's learner ran its regular rounds after the next proposal (sessions made
+    by older servers, which put them off for speed); a scheduling fact, not a setting: the spec no
+    longer carries it, every session now learns each decision whole (false), and nothing reads it."""
 
 
 class StepModel(Base):

@@ -1,28 +1,22 @@
 """The one writer: a thread that owns every write and commits what has queued up in one transaction.
 
-Callers hand a job (a function of a connection) to :meth:`Writer.submit` and wait on its future.
-The thread takes the first job, drains whatever else has queued meanwhile and runs them all in one
-transaction: one commit, one fsync, for as many decisions as arrived together (a group commit, as
-datasette's write thread does it). A future resolves only after the commit, so an acknowledged
-write is durable.
-
-**A write that finds the writer idle commits in its caller's thread** (:meth:`Writer.run`):
-nothing is queued or being committed, so there is no group to join, and the two thread hops
-(to the writer and back) would be all it gained. It takes the same lock the writer thread takes
-for each of its transactions, and the same connection: still one writer at a time, one
-connection, and never ahead of a write queued before it.
+Callers hand a job (a function of a connection) to :meth:`Writer.submit` and wait on its future
+(:meth:`Writer.run` does both). The thread takes the first job, drains whatever else has queued
+meanwhile and runs them all in one transaction: one commit, one fsync, for as many decisions as
+arrived together (a group commit, as datasette's write thread does it). A future resolves only
+after the commit, so an acknowledged write is durable. Every write of the process goes this way,
+so there is one connection that writes and one transaction at a time, in the order they came.
 
 **Several processes on one SQLite file** (leases on, ``docs/scaling.md``): each transaction is
 also held inside the file's turn lock (``app/store/between.py``), so the processes' writers queue
 in the kernel instead of sleeping in SQLite's busy handler.
 
-No savepoint per job (they cost about a quarter of an append: ``docs/scaling.md``): when a job of
-a group fails, or the group's commit does, the whole transaction is rolled back and every job of
-the group is run again in a transaction of its own, in the same order. So one bad job fails alone
-and raises in its caller, and never takes another's decision with it; a commit that fails by
-itself (a lost disk) fails each job. A job may therefore run twice: it must only touch the
-connection it is given (every job of the store is a pure function of its arguments and the
-database).
+No savepoint per job (they cost about a quarter of an append): when a job of a group fails, or
+the group's commit does, the whole transaction is rolled back and every job of the group is run
+again in a transaction of its own, in the same order. So one bad job fails alone and raises in
+its caller, and never takes another's decision with it; a commit that fails by itself (a lost
+disk) fails each job. A job may therefore run twice: it must only touch the connection it is
+given (every job of the store is a pure function of its arguments and the database).
 """
 
 from __future__ import annotations
@@ -60,8 +54,8 @@ _STOP = object()
 
 
 class Writer:
-    """The one writer of a database: a thread that commits queued writes in groups, or the caller
-    itself when it finds the writer idle; one transaction at a time, each thread's writes in order."""
+    """The one writer of a database: a thread that commits queued writes in groups; one
+    transaction at a time, each caller's writes in order."""
 
     def __init__(
         self,
@@ -80,10 +74,7 @@ class Writer:
         self._queue: queue.SimpleQueue[Any] = queue.SimpleQueue()
         self._closed = False
         self._lock = threading.Lock()
-        self._queued = 0
-        """Jobs submitted to the thread and not yet settled (guarded by ``_lock``)."""
-        self._committing = threading.Lock()
-        """Held for each transaction, by the thread or by a caller committing its own write."""
+        """Guards ``_closed``, so that no job is queued after the thread was told to stop."""
         self._conn: Connection | None = None
         self._pool: object = None
         """The writer's own connection, kept between transactions (a checkout and the pool's reset
@@ -99,27 +90,11 @@ class Writer:
         with self._lock:
             if self._closed:
                 raise StoreError(f"{what}: the store is closed")
-            self._queued += 1
             self._queue.put(job)
         return job.future
 
     def run(self, run: Callable[[Connection], T], what: str) -> T:
-        """Commit ``run(connection)`` and wait until it is committed; its result or its error.
-
-        With nothing queued and no transaction under way it commits in this thread; else it
-        joins the queue (and the next group commit)."""
-        if self._committing.acquire(blocking=False):
-            try:
-                with self._lock:
-                    if self._closed:
-                        raise StoreError(f"{what}: the store is closed")
-                    idle = self._queued == 0
-                if idle:
-                    job = _Job(run, what)
-                    self._alone(job)
-                    return job.future.result()
-            finally:
-                self._committing.release()
+        """Commit ``run(connection)`` on the writer's thread and wait; its result or its error."""
         return self.submit(run, what).result()
 
     def close(self) -> None:
@@ -139,8 +114,7 @@ class Writer:
         try:
             self._drain()
         finally:
-            with self._committing:
-                self._drop()
+            self._drop()
 
     def _drain(self) -> None:
         while True:
@@ -157,10 +131,7 @@ class Writer:
                     stop = True
                     break
                 batch.append(job)
-            with self._committing:
-                self._commit(batch)
-            with self._lock:
-                self._queued -= len(batch)
+            self._commit(batch)
             if stop:
                 return
 

@@ -1,55 +1,46 @@
-"""Live sessions whose study sessions end themselves when they reach their steps.
+"""Study sessions end themselves when they reach their steps: the :class:`StudySteps` policy.
 
-:class:`StudyLive` is the :class:`~app.live.service.LiveService` the server runs: after each
-committed step it looks up whether the session is a study session (``study_sessions.steps``,
-cached) and, when the session has run that many steps, ends it under the same lock, before
+The live service the server runs is built with it (``app/web/lifespan.py``): after each committed
+step it looks up whether the session is a study session (``study_sessions.steps``, cached) and,
+when the session has run that many steps, has the service end it under the same lock, before
 anyone can answer the proposal that followed (the decision's answer then has no next proposal;
 the pages get the ``status`` event that says it ended).
 """
 
 from __future__ import annotations
 
-import threading
-from dataclasses import replace
-from datetime import datetime
-from typing import Any
-
-from app.domain import Decision, Status
-from app.live.service import LiveService
-from app.live.session import LiveSession, Outcome
+from app.domain import Status
+from app.engine import StepRecord
+from app.live.policies import Policy
+from app.live.session import LiveSession
+from app.store import Store
 
 
-class StudyLive(LiveService):
-    """The live sessions, with study sessions that end at their steps."""
+class StudySteps(Policy):
+    """A study session ends at its steps."""
 
-    def __init__(self, *args: Any, **kwargs: Any) -> None:
-        super().__init__(*args, **kwargs)
+    def __init__(self, store: Store) -> None:
+        self.store = store
         self._limits: dict[str, int | None] = {}
-        self._limits_lock = threading.Lock()
-
-    def step_limit(self, session_id: str) -> int | None:
-        """The steps a session ends at (``None``: not a study session), from the store once."""
-        with self._limits_lock:
-            if session_id in self._limits:
-                return self._limits[session_id]
-        tie = self.store.studies.session(session_id)
-        limit = None if tie is None else tie.steps
-        with self._limits_lock:
-            self._limits[session_id] = limit
-        return limit
+        """The steps each session ends at (``None``: not a study session), read from the store once
+        per session; a plain dict: each read and write of one key is atomic."""
 
     def limit(self, session_id: str, steps: int) -> None:
-        """Tell the service a new study session's steps (it is stored too)."""
-        with self._limits_lock:
-            self._limits[session_id] = steps
+        """Tell the policy a new study session's steps (they are stored too)."""
+        self._limits[session_id] = steps
 
-    def _execute(
-        self, live: LiveSession, answer: Decision, decided_at: datetime, decided_by: str | None = None
-    ) -> Outcome:
-        outcome = super()._execute(live, answer, decided_at, decided_by)
+    def step_limit(self, session_id: str) -> int | None:
+        """The steps a session ends at (``None``: not a study session)."""
+        if session_id not in self._limits:
+            tie = self.store.studies.session(session_id)
+            self._limits[session_id] = None if tie is None else tie.steps
+        return self._limits[session_id]
+
+    def after_step(self, live: LiveSession, record: StepRecord) -> Status | None:
+        """End the session once it has run its steps."""
         limit = self.step_limit(live.id)
-        if limit is not None and live.info.step_count >= limit:
-            self._set_status_locked(live, Status.ENDED)
-            self.registry.evict(live)
-            return replace(outcome, next_proposal=None)
-        return outcome
+        return Status.ENDED if limit is not None and live.stored.step_count >= limit else None
+
+    def dropped(self, session_id: str) -> None:
+        """Forget an ended session's limit."""
+        self._limits.pop(session_id, None)

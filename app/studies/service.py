@@ -23,6 +23,7 @@ from app.sessions.spec import new_spec
 from app.store import SessionInfo, Store
 from app.store.studies import NewLink, Participant, Questionnaire, StudyConflict, StudyRecord, StudySession
 from app.studies.design import ConditionDesign, StudyDesign, StudyError, code_of, from_dict
+from app.studies.live import StudySteps
 
 #: A participant's one-time link works this long (it is spent when used).
 LINK_TTL = timedelta(days=30)
@@ -87,9 +88,18 @@ def spec_of(condition: ConditionDesign, name: str, steps: int | None = None) -> 
 class StudyService:
     """The studies of one store, run through the live sessions."""
 
-    def __init__(self, store: Store, live: LiveService, *, now: Callable[[], datetime]) -> None:
+    def __init__(
+        self,
+        store: Store,
+        live: LiveService,
+        *,
+        now: Callable[[], datetime],
+        steps: StudySteps | None = None,
+    ) -> None:
         self.store = store
         self.live = live
+        self.steps = steps
+        """The live service's policy that ends a study session at its steps (told each new one's)."""
         self._now = now
         self._lock = threading.Lock()  # one "next session" at a time: no two sessions per position
 
@@ -182,9 +192,8 @@ class StudyService:
         except Exception:
             self.live.end(info.id)
             raise
-        limit = getattr(self.live, "limit", None)
-        if limit is not None:
-            limit(info.id, steps)
+        if self.steps is not None:
+            self.steps.limit(info.id, steps)
         return info, tie
 
     def answer(self, session_id: str, scales: dict[str, int]) -> Questionnaire:

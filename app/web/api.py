@@ -1,14 +1,16 @@
 """The JSON API: sessions, proposals, decisions, pause/resume/end, the step log, models, accounts.
 
 Handlers are ``def``: FastAPI runs them in worker threads (the live layer blocks on the database
-and torch); the decision, the hot path, is ``async def`` and makes its one hop to a live worker
-itself. Each one parses, calls a service, and returns the response model, serialised once
-(:func:`json_response`). Who may call what is checked once, by the router's dependency
-(:mod:`app.web.auth`); each route declares the permission it needs with ``allow``.
+and torch); the decision is ``async def`` and awaits :func:`run_decision`, which runs it on a live
+worker, as the live page's form post does. Each one parses, calls a service, and returns the
+response model, serialised once (:func:`json_response`). Who may call what is checked once, by the
+router's dependency (:mod:`app.web.auth`); each route declares the permission it needs with
+``allow``.
 """
 
 from __future__ import annotations
 
+import asyncio
 import json
 from typing import Annotated, Literal
 
@@ -16,15 +18,15 @@ from fastapi import APIRouter, Depends, Path, Query, Request, Response, status
 from fastapi.concurrency import run_in_threadpool
 from pydantic import BaseModel
 
-from app.domain import Permission
+from app.domain import Action, Permission
 from app.live.errors import InvalidRequest
 from app.live.service import LiveService
+from app.live.session import Outcome
 from app.sessions.export import export_bytes
 from app.web.account_schemas import MeOut, UserOut
-from app.web.answers import decision_json
 from app.web.auth import UserDep, allow, api_user
 from app.web.coaching_views import coach_default
-from app.web.deps import AccountsDep, InlineDep, LiveDep, SettingsDep, StoreDep
+from app.web.deps import AccountsDep, LiveDep, SettingsDep, StoreDep
 from app.web.schemas import (
     DecisionIn,
     DecisionOut,
@@ -119,29 +121,41 @@ def get_proposal(session_id: str, live: LiveDep) -> Response:
 
 
 @router.post("/sessions/{session_id}/decisions", response_model=DecisionOut, dependencies=SUPERVISE)
-async def decide(
-    session_id: str, body: DecisionIn, user: UserDep, live: LiveDep, inline: InlineDep
-) -> Response:
+async def decide(session_id: str, body: DecisionIn, user: UserDep, live: LiveDep) -> Response:
     """Accept (``action`` null or the proposed one) or override the pending proposal."""
-    # ``async def``: here when it can start at once, else with one hop to a live worker (a plain
-    # ``def`` route would hop through anyio's thread pool, whose queue costs more per request;
-    # app/live/inline.py, docs/scaling.md). A script's request usually skips this route:
-    # app/web/fast.py runs the same call.
-    username = user.user.username
-    return await inline.call(session_id, run_decision, live, session_id, body, username, action=body.action)
-
-
-def run_decision(live: LiveService, session_id: str, body: DecisionIn, decided_by: str) -> Response:
-    """The decision and its response (the route's and the fast path's one call): in the event
-    loop's thread when it would not wait there, else on a live worker (``app/live/inline.py``)."""
-    outcome = live.decide(
+    outcome = await run_decision(
+        live,
         session_id,
         body.proposal_id,
         body.action,
+        decided_by=user.user.username,
         response_time_ms=body.response_time_ms,
+    )
+    return json_response(DecisionOut.of(outcome))
+
+
+async def run_decision(
+    live: LiveService,
+    session_id: str,
+    proposal_id: str,
+    action: Action | str | None,
+    *,
+    decided_by: str,
+    response_time_ms: float | None = None,
+) -> Outcome:
+    """A request's decision, the one way: :meth:`LiveService.decide` on a live worker, awaited.
+
+    The live page's form post and a script's JSON both come here; the event loop waits on
+    nothing meanwhile (the decision blocks on the commit's fsync, and that is the worker's)."""
+    decided = live.submit(
+        live.decide,
+        session_id,
+        proposal_id,
+        action,
+        response_time_ms=response_time_ms,
         decided_by=decided_by,
     )
-    return Response(decision_json(outcome), media_type="application/json")
+    return await asyncio.wrap_future(decided)
 
 
 @router.post("/sessions/{session_id}/pause", response_model=SessionOut, dependencies=SUPERVISE)

@@ -11,7 +11,6 @@ from fastapi.templating import Jinja2Templates
 from app.accounts import AccountService
 from app.config import Settings
 from app.live.broker import Broker
-from app.live.inline import Inline
 from app.live.service import LiveService
 from app.store import Store
 from app.studies.service import StudyService
@@ -28,8 +27,6 @@ class Services:
     live: LiveService
     accounts: AccountService
     studies: StudyService
-    inline: Inline
-    """Runs a decision in the event loop's thread when it would not wait there (``app/live/inline.py``)."""
     tokens: TokenCache = field(default_factory=TokenCache)
     """API tokens checked lately (:mod:`app.web.principals`)."""
 
@@ -82,11 +79,6 @@ async def get_templates(request: Request) -> Jinja2Templates:
     return templates
 
 
-async def get_inline(request: Request) -> Inline:
-    """Where a decision runs (``app/live/inline.py``)."""
-    return _services(request).inline
-
-
 async def get_studies(request: Request) -> StudyService:
     """The studies (``docs/studies.md``)."""
     return _services(request).studies
@@ -99,4 +91,3 @@ BrokerDep = Annotated[Broker, Depends(get_broker)]
 AccountsDep = Annotated[AccountService, Depends(get_accounts)]
 TemplatesDep = Annotated[Jinja2Templates, Depends(get_templates)]
 StudiesDep = Annotated[StudyService, Depends(get_studies)]
-InlineDep = Annotated[Inline, Depends(get_inline)]

@@ -9,7 +9,6 @@ from __future__ import annotations
 import logging
 from collections.abc import AsyncIterator, Callable
 from contextlib import AbstractAsyncContextManager, asynccontextmanager
-from typing import Any
 
 import anyio.to_thread
 from fastapi import FastAPI
@@ -19,19 +18,16 @@ from app.config import Settings
 from app.learner import configure_torch
 from app.live.broker import Broker
 from app.live.clock import Clock, SystemClock
-from app.live.inline import Inline
-from app.live.leased import LeasedLiveService
+from app.live.leased import Leases
+from app.live.policies import AttentionPause, IdlePause, Limits, Policy
+from app.live.service import LiveService
 from app.sessions.model_files import ModelShelf
 from app.store import Store, open_database
-from app.studies.live import StudyLive
+from app.studies.live import StudySteps
 from app.studies.service import StudyService
 from app.web.deps import Services
 
 log = logging.getLogger(__name__)
-
-
-class LeasedStudyLive(LeasedLiveService, StudyLive):
-    """Study sessions that end at their steps, each session driven by one of several processes."""
 
 
 def sign_in_url(settings: Settings, secret: str) -> str:
@@ -51,21 +47,25 @@ def _start(settings: Settings, clock: Clock | None) -> Services:
     store = Store(db, shared=settings.lease_s is not None)
     broker = Broker()
     clock = clock or SystemClock()
-    leased: dict[str, Any] = {}
+    steps = StudySteps(store)
+    # The rules this server's live sessions run by (app/live/policies.py), each one named.
+    policies: list[Policy] = [
+        Limits(store, per_user=settings.max_running_per_user, total=settings.max_running_sessions),
+        AttentionPause(),
+        steps,
+    ]
+    if settings.idle_pause_s is not None:
+        policies.append(IdlePause(clock, broker, settings.idle_pause_s))
     if settings.lease_s is not None:  # several processes on one database (docs/scaling.md)
-        leased = {"lease_s": settings.lease_s, "owner": settings.server_id}
-    # The live sessions, whose study sessions end at their steps; leased when processes share a database.
-    live = (LeasedStudyLive if leased else StudyLive)(
+        policies.append(Leases(store.leases, clock, lease_s=settings.lease_s, owner=settings.server_id))
+    live = LiveService(
         store,
         broker,
-        **leased,
         clock=clock,
         history_steps=settings.history_steps,
         workers=settings.decision_workers,
         shelf=ModelShelf(settings.models_dir, max_bytes=settings.max_model_bytes),
-        max_running_per_user=settings.max_running_per_user,
-        max_running=settings.max_running_sessions,
-        idle_pause_s=settings.idle_pause_s,
+        policies=policies,
     )
     accounts = AccountService(
         store, now=clock.now, session_ttl_s=settings.session_ttl_s, link_ttl_s=settings.sign_in_link_ttl_s
@@ -79,16 +79,9 @@ def _start(settings: Settings, clock: Clock | None) -> Services:
             flush=True,
         )
     live.start()
-    studies = StudyService(store, live, now=accounts.now)
-    inline = Inline(live, enabled=settings.inline_decisions, budget_s=settings.inline_budget_ms / 1000)
+    studies = StudyService(store, live, now=accounts.now, steps=steps)
     return Services(
-        settings=settings,
-        store=store,
-        broker=broker,
-        live=live,
-        accounts=accounts,
-        studies=studies,
-        inline=inline,
+        settings=settings, store=store, broker=broker, live=live, accounts=accounts, studies=studies
     )
 
 

@@ -22,10 +22,11 @@ from markupsafe import escape
 from pydantic import ValidationError
 
 from app.domain import PAPER_CHILDREN, DecisionKind, InvalidSpec, LearnerName, Permission, Status
-from app.live.errors import Conflict, InvalidRequest, LimitReached
+from app.live.errors import Conflict, InvalidRequest, LimitReached, TooLate
 from app.live.service import LiveService
 from app.sessions.export import export_bytes
 from app.store import SessionNotFound, StoreError
+from app.web.api import run_decision
 from app.web.auth import Principal, UserDep, allow, page_user
 from app.web.coaching_views import coach_default
 from app.web.deps import LiveDep, SettingsDep, StoreDep, TemplatesDep
@@ -206,7 +207,7 @@ def export(
 
 
 @router.post("/sessions/{session_id}/decisions", response_class=HTMLResponse)
-def decide(
+async def decide(
     request: Request,
     session_id: str,
     user: UserDep,
@@ -215,13 +216,17 @@ def decide(
     proposal_id: Annotated[str, Form(max_length=200)] = "",
     action: Annotated[str, Form(max_length=40)] = "",
 ) -> Response:
-    """Accept (``action`` empty) or override the proposal the page showed."""
+    """Accept (``action`` empty) or override the proposal the page showed: the API's one way
+    (:func:`~app.web.api.run_decision`)."""
     try:
-        live.decide(session_id, proposal_id, action or None, decided_by=user.user.username)
+        await run_decision(live, session_id, proposal_id, action or None, decided_by=user.user.username)
     except SessionNotFound as exc:
         return not_found(request, templates, exc)
+    except TooLate as exc:  # the deadline passed, the timer is about to run the proposal
+        said = str(exc)
+        return answer(request, templates, session_id, f"{said[:1].upper()}{said[1:]}.", 409)
     except Conflict:
-        text = refusal(live.snapshot(session_id), proposal_id)
+        text = refusal(await run_in_threadpool(live.snapshot, session_id), proposal_id)
         return answer(request, templates, session_id, text, status.HTTP_409_CONFLICT)
     except InvalidRequest as exc:
         return answer(request, templates, session_id, f"Not a decision: {exc}.", 422)

@@ -6,19 +6,12 @@ import math
 
 import pytest
 
-from app.learner.sparc import SparcLearner
-from bench.young import InsideDecision, cost, critical, main
+from bench.young import cost, main
 
 
 def test_cost_is_a_positive_time_per_decision() -> None:
     ms = cost({"linear_decisions": 0}, steps=3, seeds=1)
     assert math.isfinite(ms) and ms > 0
-
-
-def test_the_critical_path_is_measured_for_both_schedules() -> None:
-    for kind in (InsideDecision, SparcLearner):
-        c = critical(kind, steps=4, seeds=1)
-        assert 0 < c["mean"] <= c["p99"] + 1e-9 and c["after"] >= 0
 
 
 def test_bad_sizes_are_refused(capsys: pytest.CaptureFixture[str]) -> None:

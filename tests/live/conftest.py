@@ -45,8 +45,17 @@ def make_live(make_store: Callable[[], Store], clock: FakeClock) -> Iterator[Cal
     """A live service on a fresh store; stopped at the end of the test."""
     services: list[LiveService] = []
 
-    def make(*, clock_: Clock | None = None, start: bool = False, **kwargs: object) -> LiveService:
-        live = LiveService(make_store(), Broker(), clock=clock_ or clock, **kwargs)  # type: ignore[arg-type]
+    def make(
+        *,
+        clock_: Clock | None = None,
+        start: bool = False,
+        store: Store | None = None,
+        broker: Broker | None = None,
+        **kwargs: object,
+    ) -> LiveService:
+        """``store``/``broker``: the ones a test's policies were built with (else fresh ones)."""
+        store, broker = store or make_store(), broker or Broker()
+        live = LiveService(store, broker, clock=clock_ or clock, **kwargs)  # type: ignore[arg-type]
         if start:
             live.start()
         services.append(live)

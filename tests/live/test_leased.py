@@ -1,4 +1,4 @@
-"""Leased live services (issue 15): one drives a session, the other refuses, then takes it over once
+"""Live services with the leases policy: one drives a session, the other refuses, then takes it over once
 the lease has run out; the one that lost it stops driving it. Two services on one SQLite file here
 (``tests/web/test_two_processes.py`` runs two real processes on PostgreSQL)."""
 
@@ -11,7 +11,9 @@ import pytest
 from app.live.broker import Broker
 from app.live.clock import FakeClock
 from app.live.errors import NotOwner
-from app.live.leased import LeasedLiveService
+from app.live.leased import Leases
+from app.live.policies import AttentionPause
+from app.live.service import LiveService
 from app.store import Store
 from tests.live.conftest import spec
 
@@ -19,17 +21,24 @@ LEASE_S = 5.0
 
 
 @pytest.fixture
-def pair(make_store: Callable[[], Store], clock: FakeClock) -> Iterator[tuple[LeasedLiveService, ...]]:
-    services = tuple(
-        LeasedLiveService(make_store(), Broker(), clock=clock, lease_s=LEASE_S, owner=name) for name in "ab"
-    )
-    yield services
+def pair(make_store: Callable[[], Store], clock: FakeClock) -> Iterator[tuple[LiveService, ...]]:
+    services = []
+    for name in "ab":
+        store = make_store()
+        leases = Leases(store.leases, clock, lease_s=LEASE_S, owner=name)
+        services.append(LiveService(store, Broker(), clock=clock, policies=[AttentionPause(), leases]))
+    yield tuple(services)
     for service in services:
         service.stop()
 
 
+def leases_of(service: LiveService) -> Leases:
+    (leases,) = (p for p in service.policies if isinstance(p, Leases))
+    return leases
+
+
 def test_one_drives_the_other_takes_over_after_the_lease(
-    pair: tuple[LeasedLiveService, LeasedLiveService], clock: FakeClock
+    pair: tuple[LiveService, LiveService], clock: FakeClock
 ) -> None:
     a, b = pair
     sid = a.create(spec(countdown_s=None)).id
@@ -44,15 +53,15 @@ def test_one_drives_the_other_takes_over_after_the_lease(
     out = b.decide(sid, pending.proposal_id, None)  # b takes the session over from the log
     assert out.step.step == 1 and b.store.leases.holder(sid)[0] == "b"  # type: ignore[index]
     # a notices at its next renewal that it lost the lease, and drops the session.
-    assert a.ownership.renew() == {sid}
-    a._lost(sid)
+    assert leases_of(a).ownership.renew() == {sid}
+    a.forget(sid)
     assert a.registry.get(sid) is None
     with pytest.raises(NotOwner):
         a.decide(sid, out.next_proposal.proposal_id, None)  # type: ignore[union-attr]
 
 
 def test_a_stalled_owner_refuses_decisions_once_its_own_lease_ran_out(
-    pair: tuple[LeasedLiveService, LeasedLiveService], clock: FakeClock
+    pair: tuple[LiveService, LiveService], clock: FakeClock
 ) -> None:
     a, _b = pair
     sid = a.create(spec(countdown_s=None)).id
@@ -62,7 +71,7 @@ def test_a_stalled_owner_refuses_decisions_once_its_own_lease_ran_out(
     assert a.store.get_session(sid).step_count == 0
 
 
-def test_ending_a_session_releases_its_lease(pair: tuple[LeasedLiveService, LeasedLiveService]) -> None:
+def test_ending_a_session_releases_its_lease(pair: tuple[LiveService, LiveService]) -> None:
     a, b = pair
     sid = a.create(spec(countdown_s=None)).id
     a.end(sid)

@@ -12,14 +12,29 @@ from collections.abc import Callable
 import pytest
 
 from app.domain import Status
+from app.live.broker import Broker
 from app.live.clock import FakeClock
 from app.live.errors import LimitReached
+from app.live.policies import IdlePause, Limits
 from app.live.service import LiveService
+from app.store import Store
 from tests.live.conftest import spec
 
 
-def test_the_per_person_limit(make_live: Callable[..., LiveService]) -> None:
-    live = make_live(max_running_per_user=2)
+def limited(
+    make_live: Callable[..., LiveService], make_store: Callable[[], Store], **bounds: int
+) -> LiveService:
+    store = make_store()
+    return make_live(store=store, policies=[Limits(store, **bounds)])
+
+
+def idle_pausing(make_live: Callable[..., LiveService], clock: FakeClock, after_s: float) -> LiveService:
+    broker = Broker()
+    return make_live(broker=broker, policies=[IdlePause(clock, broker, after_s)])
+
+
+def test_the_per_person_limit(make_live: Callable[..., LiveService], make_store: Callable[[], Store]) -> None:
+    live = limited(make_live, make_store, per_user=2)
     first = live.create(spec(), owner="ada")
     live.create(spec(), owner="ada")
     with pytest.raises(LimitReached, match="you have 2 running sessions"):
@@ -34,8 +49,8 @@ def test_the_per_person_limit(make_live: Callable[..., LiveService]) -> None:
     assert len(live.list_sessions(owner="ada")) == 3
 
 
-def test_the_servers_limit(make_live: Callable[..., LiveService]) -> None:
-    live = make_live(max_running=2)
+def test_the_servers_limit(make_live: Callable[..., LiveService], make_store: Callable[[], Store]) -> None:
+    live = limited(make_live, make_store, total=2)
     live.create(spec(), owner="ada")
     live.create(spec(), owner="bob")
     with pytest.raises(LimitReached, match="the server runs 2 sessions"):
@@ -46,7 +61,7 @@ def test_the_servers_limit(make_live: Callable[..., LiveService]) -> None:
 def test_an_unwatched_session_pauses_at_its_next_time_out(
     make_live: Callable[..., LiveService], clock: FakeClock
 ) -> None:
-    live = make_live(idle_pause_s=10.0)
+    live = idle_pausing(make_live, clock, 10.0)
     info = live.create(spec(countdown_s=3.0), owner="ada")
     for _ in range(3):  # nobody calls: the timer runs time-outs for 9 s
         clock.advance(3.0)
@@ -65,7 +80,7 @@ def test_an_unwatched_session_pauses_at_its_next_time_out(
 def test_a_call_or_an_open_stream_keeps_it_running(
     make_live: Callable[..., LiveService], clock: FakeClock
 ) -> None:
-    live = make_live(idle_pause_s=10.0)
+    live = idle_pausing(make_live, clock, 10.0)
     # The attention guard would pause after 10 time-outs in a row: off here, it is not what is tested.
     quiet = {"pause_after_timeouts": 0}
     called = live.create(spec(countdown_s=3.0, guard=quiet), owner="ada")

@@ -11,7 +11,7 @@ import pytest
 
 from app.domain import Action
 from app.live.clock import FakeClock, SystemClock
-from app.live.errors import Conflict, InvalidRequest
+from app.live.errors import Conflict, InvalidRequest, TooLate
 from app.live.service import LiveService
 from app.store import SessionNotFound
 from tests.live.conftest import spec
@@ -85,23 +85,52 @@ def test_the_deadline_runs_the_proposal(live: LiveService, clock: FakeClock) -> 
     sid = live.create(spec()).id
     p = live.proposal(sid)
     clock.advance(2.9)
-    assert live.proposal(sid).proposal_id == p.proposal_id
+    assert live.expire_due() == 0 and live.proposal(sid).proposal_id == p.proposal_id
     clock.advance(0.2)
+    assert live.expire_due() == 1  # the timer's work (it runs it on a live worker)
     nxt = live.proposal(sid)
-    assert nxt.step == 1 and nxt.deadline.timestamp() == pytest.approx(clock.now() + 3.0)
+    assert nxt.step == 1 and nxt.proposed_at == p.deadline  # decided at the deadline
     row = live.store.steps(sid)[0]
     assert row.decision == "timed_out" and not row.intervened and row.proposal_id == p.proposal_id
+    assert row.decided_at == p.deadline
     with pytest.raises(Conflict, match="timed out.*passive acceptance"):
         live.decide(sid, p.proposal_id, None)
 
 
-def test_a_late_decision_loses_to_the_deadline(live: LiveService, clock: FakeClock) -> None:
+def test_a_late_decision_is_too_late_before_the_timer_runs_and_after(
+    live: LiveService, clock: FakeClock
+) -> None:
     sid = live.create(spec()).id
     p = live.proposal(sid)
-    clock.advance(3.0)  # the timer has not run yet: the decision itself applies the time-out first
-    with pytest.raises(Conflict, match="timed out"):
+    clock.advance(3.0)  # the deadline has come; the timer has not run yet
+    with pytest.raises(TooLate, match="too late: this step timed out at .* runs \\(a passive acceptance\\)"):
         live.decide(sid, p.proposal_id, OTHER[p.action])
+    assert live.store.steps(sid) == [] and live.proposal(sid) == p  # refused: nothing changed
+    assert live.expire_due() == 1
     assert live.store.steps(sid)[0].decision == "timed_out"
+    with pytest.raises(Conflict, match="too late: this step timed out"):
+        live.decide(sid, p.proposal_id, OTHER[p.action])  # the same answer once it ran
+
+
+def test_reads_never_run_a_time_out(live: LiveService, clock: FakeClock) -> None:
+    sid = live.create(spec()).id
+    p = live.proposal(sid)
+    clock.advance(10.0)  # three deadlines' worth: only the timer may act on them
+
+    async def read_everything() -> list[object]:
+        sub = live.broker.subscribe(sid)
+        for read in (live.get, live.proposal, live.snapshot, live.history):
+            await asyncio.to_thread(read, sid)
+        await asyncio.to_thread(live.list_sessions)
+        seen = []
+        while not sub.queue.empty():
+            seen.append(sub.queue.get_nowait())
+        sub.close()
+        return seen
+
+    assert asyncio.run(read_everything()) == []  # no event
+    assert live.store.get_session(sid).step_count == 0 and live.get(sid).step_count == 0
+    assert live.proposal(sid) == p and live.snapshot(sid).proposal == p
 
 
 def test_expire_due_applies_every_due_time_out(live: LiveService, clock: FakeClock) -> None:

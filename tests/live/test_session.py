@@ -8,7 +8,7 @@ from datetime import UTC, datetime, timedelta
 import pytest
 
 from app.domain import Action, Decision, SessionSpec, Status
-from app.live.errors import Conflict
+from app.live.errors import Conflict, TooLate
 from app.live.session import REMEMBERED_DECISIONS, LiveSession, proposal_id_for, step_of
 from app.sessions.build import build_interaction
 from app.store import SessionInfo
@@ -70,15 +70,24 @@ def test_resuming_keeps_the_proposal_and_gives_it_a_fresh_window() -> None:
     assert (again.proposed_at, again.deadline) == (later, later + timedelta(seconds=3))
 
 
-def test_a_decision_answers_the_pending_proposal_only() -> None:
+def test_a_decision_answers_the_pending_proposal_only_before_its_deadline() -> None:
     live = session()
     live.proposal = live.make_proposal(T0)
-    assert live.check_pending("sid:0") is live.proposal
+    just_before = T0 + timedelta(seconds=2.999)
+    assert live.check_pending("sid:0", just_before) is live.proposal
     with pytest.raises(Conflict, match="not pending.*step 0"):
-        live.check_pending("sid:1")
+        live.check_pending("sid:1", just_before)
+    with pytest.raises(TooLate, match="too late: this step timed out at 08:00:03"):
+        live.check_pending("sid:0", T0 + timedelta(seconds=3))  # the deadline itself is too late
     live.info = replace(live.info, status=Status.PAUSED)
     with pytest.raises(Conflict, match="paused"):
-        live.check_pending("sid:0")
+        live.check_pending("sid:0", just_before)
+
+
+def test_without_a_countdown_a_decision_is_never_too_late() -> None:
+    live = session(countdown_s=None)
+    live.proposal = live.make_proposal(T0)
+    assert live.check_pending("sid:0", T0 + timedelta(days=3)) is live.proposal
 
 
 def test_execute_fills_the_live_fields_and_committed_remembers_the_outcome() -> None:

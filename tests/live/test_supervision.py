@@ -14,7 +14,6 @@ from app.domain import Action, DecisionKind, NoticeKind, Status, WarningReason
 from app.live.broker import Broker, Event
 from app.live.clock import FakeClock
 from app.live.errors import Conflict, InvalidRequest
-from app.live.rounds import settle
 from app.live.service import LiveService
 from app.sessions.countdown import scaled_window
 from app.sessions.model_files import save_model
@@ -243,7 +242,6 @@ def test_after_a_restart_the_learner_forgets_the_same(make_live: Callable[..., L
         reloaded is not None
         and reloaded.interaction.forgetting == live_session.interaction.forgetting == (10,)
     )
-    settle(live_session), settle(reloaded)  # each one's owed round, whether or not its thread ran it yet
     a, b = live_session.interaction.learner.state_dict(), reloaded.interaction.learner.state_dict()
     assert torch.equal(a["params"], b["params"]) and torch.equal(a["replay"]["obs"], b["replay"]["obs"])
 

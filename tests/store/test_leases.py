@@ -1,13 +1,15 @@
-"""Migration 0004: sessions stored before keep their inline learning; the lease table (issue 15)."""
+"""Migration 0007: the ``deferred_rounds`` column an older server wrote still reads; the lease table."""
 
 from __future__ import annotations
 
 from datetime import UTC, datetime, timedelta
 
 import pytest
+from sqlalchemy import select, update
 
 from app.domain import SessionSpec
 from app.store import Database, Store, StoreError
+from app.store.rows import SESSIONS
 
 
 def _to(database: Database, revision: str) -> None:
@@ -22,16 +24,28 @@ def _to(database: Database, revision: str) -> None:
         conn.commit()
 
 
-def test_sessions_stored_before_0004_keep_learning_inline(database: Database) -> None:
+def _deferred(database: Database, sid: str) -> bool:
+    with database.engine.connect() as conn:
+        return bool(conn.execute(select(SESSIONS.c.deferred_rounds).where(SESSIONS.c.id == sid)).scalar_one())
+
+
+def test_sessions_of_every_server_read_the_same_whatever_their_deferred_rounds(database: Database) -> None:
     store = Store(database)
-    sid = store.create_session(SessionSpec(name="old", learner="sparc")).id
-    assert store.get_session(sid).spec.deferred_rounds  # a new session defers
+    spec = SessionSpec(name="old", learner="sparc")
+    new = store.create_session(spec).id
+    older = store.create_session(spec).id
     store.close()
-    _to(database, "0006_profile_change")  # as if stored by the version before the leases
+    assert _deferred(database, new) is False  # a session now learns each decision whole
+    with database.writer.begin() as conn:  # as a server that put its learner's rounds off wrote it
+        conn.execute(update(SESSIONS).where(SESSIONS.c.id == older).values(deferred_rounds=True))
+    store = Store(database)
+    assert store.get_session(new).spec == store.get_session(older).spec == spec.validate()
+    store.close()
+    _to(database, "0006_profile_change")  # and one stored before the column existed
     database.upgrade()
     store = Store(database)
     try:
-        assert store.get_session(sid).spec.deferred_rounds is False  # replays as it was made
+        assert store.get_session(new).spec == store.get_session(older).spec == spec.validate()
     finally:
         store.close()
 

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from datetime import UTC, datetime, timedelta, timezone
+from datetime import UTC, datetime, timedelta
 
 import pytest
 from sqlalchemy import select
@@ -78,35 +78,3 @@ def test_a_driver_error_is_told_as_any_other_statements_and_writes_nothing(
         )
         INSERT_ONE_STEP.run(conn, row("no-such-session") | {"step": 0})
     assert store.get_session(info.id).step_count == 1  # the counters' move was rolled back with it
-
-
-def test_the_sqlite_time_text_is_sqlalchemys_own() -> None:
-    """``UTCDateTime``'s one-function processor on SQLite writes SQLAlchemy's composed text, and
-    refuses what the composition refuses; on PostgreSQL the composition itself is used."""
-    from sqlalchemy.dialects import postgresql, sqlite
-    from sqlalchemy.types import TypeDecorator
-
-    from app.store.models import UTCDateTime
-
-    dialect = sqlite.dialect()
-    impl = UTCDateTime().dialect_impl(dialect)
-    fast, composed = impl.bind_processor(dialect), TypeDecorator.bind_processor(impl, dialect)
-    assert fast is not None and composed is not None
-    assert fast.__qualname__ != composed.__qualname__  # the one-function path is the one taken
-    zones = [UTC, timezone(timedelta(hours=5, minutes=30)), timezone(timedelta(hours=-11))]
-    values = [
-        AT,
-        AT.replace(microsecond=0),
-        datetime(1, 1, 1, 12, tzinfo=UTC),
-        datetime(9999, 12, 31, 23, 59, 59, 999999, tzinfo=UTC),
-    ]
-    values += [AT.astimezone(z) + timedelta(microseconds=7 * k) for z in zones for k in range(40)]
-    assert [fast(v) for v in values] == [composed(v) for v in values]
-    assert fast(None) is composed(None) is None
-    naive = AT.replace(tzinfo=None)
-    with pytest.raises(ValueError, match="naive datetime"):
-        composed(naive)
-    with pytest.raises(ValueError, match="naive datetime"):
-        fast(naive)
-    pg = postgresql.dialect()
-    assert UTCDateTime().dialect_impl(pg).bind_processor(pg).__qualname__ == composed.__qualname__

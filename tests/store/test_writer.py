@@ -219,38 +219,15 @@ def test_the_jobs_of_a_group_with_a_bad_one_run_again_in_order(writer: Writer, d
         assert {i: t for i, t in conn.execute(select(_ITEMS.c.id, _ITEMS.c.text))} == {0: "x", 1: "a", 2: "c"}
 
 
-def test_a_write_to_an_idle_writer_commits_in_its_callers_thread(writer: Writer, database: Database) -> None:
-    def where(conn: Connection) -> str:
-        conn.execute(insert(_ITEMS).values(id=1, text="t"))
-        return threading.current_thread().name
-
-    assert writer.run(where, "inline") == threading.current_thread().name
-    assert stored(database) == [1] and writer.batches == 1
-    assert writer.submit(put(2), "queued").result() == 2  # a submitted job goes to the thread
-
-
-def test_a_write_while_the_writer_is_busy_joins_the_next_group(writer: Writer, database: Database) -> None:
-    names: list[str] = []
-
-    def job(i: int):  # type: ignore[no-untyped-def]
-        def run(conn: Connection) -> int:
-            names.append(threading.current_thread().name)
-            return put(i)(conn)  # type: ignore[no-any-return]
+def test_every_write_commits_on_the_writers_thread(writer: Writer, database: Database) -> None:
+    def where(i: int):  # type: ignore[no-untyped-def]
+        def run(conn: Connection) -> str:
+            conn.execute(insert(_ITEMS).values(id=i, text="t"))
+            return threading.current_thread().name
 
         return run
 
-    release = hold(writer)
-    results: list[int] = []
-    threads = [
-        threading.Thread(target=lambda i=i: results.append(writer.run(job(i), "t"))) for i in (1, 2, 3)
-    ]
-    for t in threads:
-        t.start()
-    deadline = time.monotonic() + 10
-    while writer._queued < 4 and time.monotonic() < deadline:  # job 0 and the three runs queued
-        time.sleep(0.005)
-    assert release() == 0
-    for t in threads:
-        t.join()
-    assert sorted(results) == [1, 2, 3] and stored(database) == [0, 1, 2, 3]
-    assert set(names) == {"sparc-writer"} and writer.batches == 2  # job 0, then the three together
+    # An idle writer too: the caller waits, the writer's thread commits (one way for every write).
+    assert writer.run(where(1), "run") == "sparc-writer"
+    assert writer.submit(where(2), "submit").result() == "sparc-writer"
+    assert stored(database) == [1, 2] and writer.batches == 2

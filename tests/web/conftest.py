@@ -109,3 +109,10 @@ def pytest_runtest_makereport(item: pytest.Item, call: pytest.CallInfo[None]) ->
         from tests.web.browsing import journal
 
         report.sections.append(("what the page said", journal(page)))
+
+
+def run_due_time_outs(client: TestClient) -> None:
+    """What the deadline timer does after a fake clock moved, done now in the test's thread (the
+    timer hands it to a live worker, whose turn the test cannot know; whichever runs a time-out
+    first runs it, the other finds nothing due)."""
+    client.app.state.services.live.expire_due()  # type: ignore[attr-defined]

@@ -11,7 +11,7 @@ from typing import Any
 import pytest
 
 from app.live.clock import FakeClock
-from tests.web.conftest import TestClient
+from tests.web.conftest import TestClient, run_due_time_outs
 
 OTHER = {"encouragement": "waving", "waving": "proposition", "proposition": "encouragement"}
 SESSION_FIELDS = {
@@ -52,16 +52,9 @@ def proposal(client: TestClient, sid: str) -> dict[str, Any]:
     return dict(r.json())
 
 
-def decide(client: TestClient, sid: str, pid: str, action: str | None, *, fast: bool = True) -> Any:
-    """A script's decision: by the fast path (``app/web/fast.py``), refused or not, unless ``fast``
-    is false (an ended session is not in memory: the route reads its owner). The route also takes
-    the one request every 2 s whose kept token has run out (``app/web/principals.py``)."""
-    stats = client.app.state.fast  # type: ignore[attr-defined]
-    served, rechecked = stats.served, stats.passed["token not kept"]
-    r = client.post(f"/api/sessions/{sid}/decisions", json={"proposal_id": pid, "action": action})
-    took = (stats.served - served, stats.passed["token not kept"] - rechecked)
-    assert took in (((1, 0), (0, 1)) if fast else ((0, 0),)), f"not the path expected: {dict(stats.passed)}"
-    return r
+def decide(client: TestClient, sid: str, pid: str, action: str | None) -> Any:
+    """A script's decision."""
+    return client.post(f"/api/sessions/{sid}/decisions", json={"proposal_id": pid, "action": action})
 
 
 def steps_of(client: TestClient, sid: str) -> int:
@@ -224,6 +217,7 @@ def test_timeout_with_a_fake_clock(client: TestClient, clock: FakeClock) -> None
     sid = create(client)["id"]
     p = proposal(client, sid)
     clock.advance(3.01)
+    run_due_time_outs(client)
     nxt = proposal(client, sid)
     assert nxt["step"] == 1 and nxt["proposal_id"] != p["proposal_id"]
     r = decide(client, sid, p["proposal_id"], None)
@@ -276,7 +270,7 @@ def test_pause_resume_end(client: TestClient, clock: FakeClock) -> None:
     r = client.post(f"/api/sessions/{sid}/end")
     assert r.status_code == 200 and r.json()["status"] == "ended" and r.json()["ended_at"]
     assert client.get(f"/api/sessions/{sid}/proposal").status_code == 409
-    assert decide(client, sid, pid, None, fast=False).status_code == 409
+    assert decide(client, sid, pid, None).status_code == 409
     for verb in ("pause", "resume"):
         r = client.post(f"/api/sessions/{sid}/{verb}")
         assert r.status_code == 409 and "ended" in r.json()["detail"]

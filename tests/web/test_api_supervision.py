@@ -10,7 +10,7 @@ import pytest
 from app.live.broker import Event
 from app.live.clock import FakeClock
 from app.web.events import encode
-from tests.web.conftest import TestClient
+from tests.web.conftest import TestClient, run_due_time_outs
 from tests.web.test_api import OTHER, create, decide, proposal
 
 POLICY = {"countdown_policy": "scaled", "countdown_min_s": 2.0, "countdown_max_s": 12.0, "confirm_below": 0.2}
@@ -125,7 +125,7 @@ def test_attention_shows_the_guard_at_work(client: TestClient, clock: FakeClock)
     assert (a["proposals"], a["rubber_stamps"], a["rubber_stamp_streak"]) == (1, 1, 1)
     for _ in range(2):
         clock.advance(3.0)
-        client.get(f"/api/sessions/{sid}")  # a request applies the due time-out
+        run_due_time_outs(client)
     s = client.get(f"/api/sessions/{sid}").json()
     assert s["status"] == "paused" and s["attention"]["consecutive_timeouts"] == 2
     assert [n["kind"] for n in s["attention"]["notices"]] == ["unsupervised"]

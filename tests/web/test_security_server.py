@@ -2,7 +2,8 @@
 
 Storage that cannot write is 503 with ``Retry-After`` (it was 409/422), and no decision is
 acknowledged once the database file is gone (they were, and were lost at the next start).
-uvicorn now closes idle and half-sent connections and refuses a huge request head.
+uvicorn (with ``app.server.HeadGuard``) closes idle and half-sent connections and refuses a huge
+request head.
 """
 
 from __future__ import annotations
@@ -144,3 +145,41 @@ def test_a_huge_request_head_is_refused(strict_server: ServerThread) -> None:
     ok.sendall(b"GET /docs HTTP/1.1\r\nHost: 127.0.0.1\r\nX-Small: " + b"a" * 1000 + b"\r\n\r\n")
     assert ok.recv(12).startswith(b"HTTP/1.1 200")
     ok.close()
+
+
+def test_a_head_too_large_sent_whole_is_refused_and_one_in_two_parts_is_not(
+    strict_server: ServerThread,
+) -> None:
+    big = connect(strict_server)
+    try:
+        big.sendall(b"GET /docs HTTP/1.1\r\nHost: 127.0.0.1\r\nX-Big: " + b"a" * 9000 + b"\r\n\r\n")
+        answer = big.recv(100)
+    except (BrokenPipeError, ConnectionResetError):
+        answer = b""
+    finally:
+        big.close()
+    assert answer == b"" or answer.startswith(b"HTTP/1.1 431")  # the bound is 8 KiB here
+    ok = connect(strict_server)
+    ok.sendall(b"GET /docs HTTP/1.1\r\nHost: 127.0.0.1\r\nX-Half: " + b"a" * 3000)
+    ok.sendall(b"a" * 3000 + b"\r\n\r\n")
+    assert ok.recv(12).startswith(b"HTTP/1.1 200")
+    ok.close()
+
+
+def test_the_head_clock_stops_at_the_head_and_starts_again_with_the_next(strict_server: ServerThread) -> None:
+    body = b"username=nobody&password=wrong"
+    slow = connect(strict_server)  # a whole head now, its body only once the head timeout has passed
+    slow.sendall(
+        b"POST /login HTTP/1.1\r\nHost: 127.0.0.1\r\nContent-Type: application/x-www-form-urlencoded\r\n"
+        b"Content-Length: " + str(len(body)).encode() + b"\r\n\r\n"
+    )
+    idle = connect(strict_server)
+    assert closed_by_server(idle)  # opened after ``slow``: its head timeout passed, and so did slow's
+    idle.close()
+    slow.sendall(body)
+    assert slow.recv(9).startswith(b"HTTP/1.1 ")  # the body's time is not the head's
+    # The next request's head on the same connection has a clock of its own: half of one is closed
+    # (uvicorn's keep-alive timer stopped at its first byte).
+    slow.sendall(b"GET /docs HTTP/1.1\r\nHost: 127.0.0.1\r\n")
+    assert closed_by_server(slow)
+    slow.close()

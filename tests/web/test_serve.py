@@ -82,26 +82,6 @@ def test_serve_applies_migrations_and_ends_open_streams_itself_when_it_stops(
             proc.stdout.close()
 
 
-def test_server_uses_the_fast_stack_when_installed_and_no_access_log(tmp_path: Path) -> None:
-    import importlib.util
-
-    from app.config import Settings
-    from app.server import uvicorn_config
-
-    config = uvicorn_config(Settings(database_url=f"sqlite:///{tmp_path / 'c.db'}"))
-    has = importlib.util.find_spec
-    if has("httptools"):  # uvicorn's httptools protocol, with our bounds on a request's head
-        from uvicorn.protocols.http.httptools_impl import HttpToolsProtocol
-
-        assert isinstance(config.http, type) and issubclass(config.http, HttpToolsProtocol)
-    else:
-        assert config.http == "h11"
-    assert config.loop == ("uvloop" if has("uvloop") else "asyncio")
-    assert config.access_log is False
-    logged = uvicorn_config(Settings(database_url=f"sqlite:///{tmp_path / 'c.db'}", access_log=True))
-    assert logged.access_log is True
-
-
 def test_access_log_setting(monkeypatch: pytest.MonkeyPatch) -> None:
     from app.config import Settings
 

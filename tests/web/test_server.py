@@ -1,117 +1,48 @@
-"""app/server.py: the writes of one turn of the event loop go out as one; the heap frozen at startup."""
+"""app/server.py: uvicorn as configured from the settings, with the head guard around its protocol."""
 
 from __future__ import annotations
 
 import asyncio
-import gc
-import sys
-import threading
-import time
 from pathlib import Path
-from typing import Any
+
+from uvicorn.protocols.http.httptools_impl import HttpToolsProtocol
 
 from app.config import Settings
-from app.server import JoinedWrites, Server, free_port, freeze_heap, uvicorn_config
+from app.server import HeadGuard, uvicorn_config
 
 
-class Recording(asyncio.Transport):
-    """A transport that keeps what is written to it."""
-
-    def __init__(self) -> None:
-        super().__init__()
-        self.writes: list[bytes] = []
-        self.closed = self.aborted = False
-
-    def write(self, data: Any) -> None:
-        self.writes.append(bytes(data))
-
-    def is_closing(self) -> bool:
-        return self.closed or self.aborted
-
-    def close(self) -> None:
-        self.closed = True
-
-    def abort(self) -> None:
-        self.aborted = True
-
-    def get_extra_info(self, name: str, default: Any = None) -> Any:
-        return ("127.0.0.1", 8000) if name == "sockname" else default
+def test_the_config_carries_the_settings_bounds(tmp_path: Path) -> None:
+    settings = Settings(
+        database_url=f"sqlite:///{tmp_path / 'c.db'}",
+        keep_alive_s=7,
+        max_connections=321,
+        max_header_bytes=4096,
+        request_head_timeout_s=2.5,
+        graceful_shutdown_s=3,
+    )
+    config = uvicorn_config(settings)
+    guard = config.http
+    assert isinstance(guard, type) and issubclass(guard, HeadGuard)
+    assert (guard.max_head_bytes, guard.head_timeout_s) == (4096, 2.5)
+    assert (config.timeout_keep_alive, config.limit_concurrency, config.timeout_graceful_shutdown) == (
+        7,
+        321,
+        3,
+    )
+    assert config.access_log is False  # a line per request costs CPU: off unless asked for
+    assert uvicorn_config(settings.model_copy(update={"access_log": True})).access_log is True
 
 
-def test_a_head_and_a_body_of_one_turn_are_one_write_in_order() -> None:
-    async def run() -> Recording:
-        raw = Recording()
-        joined = JoinedWrites(raw, asyncio.get_running_loop())
-        joined.write(b"HTTP/1.1 200 OK\r\n\r\n")
-        joined.write(memoryview(b"{}"))
-        assert raw.writes == []  # held until the end of this turn
-        await asyncio.sleep(0)
-        joined.write(b"next")
-        await asyncio.sleep(0)
-        assert joined.get_extra_info("sockname") == ("127.0.0.1", 8000)  # the rest is the transport's
-        return raw
+def test_the_guard_wraps_uvicorns_own_protocol(tmp_path: Path) -> None:
+    config = uvicorn_config(Settings(database_url=f"sqlite:///{tmp_path / 'c.db'}"))
+    config.load()
+    from uvicorn.server import ServerState
 
-    assert asyncio.run(run()).writes == [b"HTTP/1.1 200 OK\r\n\r\n{}", b"next"]
-
-
-def test_close_writes_what_is_held_first_and_abort_drops_it() -> None:
-    async def run() -> tuple[Recording, Recording]:
-        loop = asyncio.get_running_loop()
-        closed, aborted = Recording(), Recording()
-        joined_close, joined_abort = JoinedWrites(closed, loop), JoinedWrites(aborted, loop)
-        joined_close.write(b"last")
-        joined_close.close()
-        joined_abort.write(b"never")
-        joined_abort.abort()
-        await asyncio.sleep(0)  # the flushes due find nothing held
-        return closed, aborted
-
-    closed, aborted = asyncio.run(run())
-    assert closed.writes == [b"last"] and closed.closed
-    assert aborted.writes == [] and aborted.aborted
-
-
-def _serve_in_thread(tmp_path: Path, *, freeze: bool) -> tuple[int, bool]:
-    """Start a real server (``freeze_heap`` as given) in a thread; the freeze count and whether
-    the sparc learner's code was loaded by the end of startup; then stop it and unfreeze."""
-    settings = Settings(database_url=f"sqlite:///{tmp_path / 'f.db'}")
-    server = Server(uvicorn_config(settings, host="127.0.0.1", port=free_port()), freeze_heap=freeze)
-    thread = threading.Thread(target=server.run, daemon=True)
-    gc.unfreeze()
-    thread.start()
+    loop = asyncio.new_event_loop()  # uvicorn builds its protocol inside the server's loop
     try:
-        deadline = time.monotonic() + 60
-        while not server.started or (freeze and server.frozen is None):
-            assert thread.is_alive() and time.monotonic() < deadline, "the server did not start"
-            time.sleep(0.02)
-        return gc.get_freeze_count(), "app.learner.sparc" in sys.modules
+        guard = config.http_protocol_class(  # type: ignore[call-arg]
+            config=config, server_state=ServerState(), app_state={}, _loop=loop
+        )
+        assert isinstance(guard, HeadGuard) and type(guard.inner) is HttpToolsProtocol
     finally:
-        server.should_exit = True
-        thread.join(timeout=30)
-        gc.unfreeze()  # the test process's objects back in the collector's sight
-
-
-def test_serve_freezes_the_heap_after_loading_the_learners(tmp_path: Path) -> None:
-    frozen, loaded = _serve_in_thread(tmp_path, freeze=True)
-    # Everything imported by then (torch alone is some 100,000 objects) left the generations.
-    assert frozen > 100_000
-    assert loaded
-    assert "torch" in sys.modules
-
-
-def test_no_freeze_unless_asked(tmp_path: Path) -> None:
-    frozen, _ = _serve_in_thread(tmp_path, freeze=False)
-    assert frozen == 0
-
-
-def test_freeze_heap_returns_what_it_moved_and_the_collector_no_longer_walks_it() -> None:
-    gc.unfreeze()
-    kept = [[i] for i in range(1000)]  # containers alive now: tracked by the collector
-    try:
-        moved = freeze_heap()
-        assert moved == gc.get_freeze_count() >= len(kept)
-        assert not any(obj is kept[0] for obj in gc.get_objects())
-        assert Settings().freeze_heap is True  # `sparc serve` does it unless SPARC_FREEZE_HEAP=false
-    finally:
-        gc.unfreeze()
-    assert any(obj is kept[0] for obj in gc.get_objects())
+        loop.close()
