@@ -6,6 +6,7 @@ under another server, ``uvicorn --factory app.main:create_app``.
 
 from __future__ import annotations
 
+from functools import partial
 from pathlib import Path
 from typing import Any
 
@@ -16,7 +17,7 @@ from starlette.types import ASGIApp, Receive, Scope, Send
 
 from app.config import Settings
 from app.live.clock import Clock
-from app.web import api, docs, events, login, pages, progress, review, studies, study_pages
+from app.web import api, docs, events, login, openapi, pages, progress, review, study_pages
 from app.web.errors import BodySizeLimit, install_error_handlers
 from app.web.lifespan import make_lifespan
 from app.web.security import Guard
@@ -73,7 +74,10 @@ def create_app(settings: Settings | None = None, *, clock: Clock | None = None) 
         # FastAPI's native OpenTelemetry asks the global providers on every request whether they
         # were configured (about 20-40 µs per request, docs/scaling.md); we configure none.
         telemetry={"tracing": False, "metrics": False, "logs": False},
+        generate_unique_id_function=openapi.operation_id,
     )
+    # FastAPI's way to change the document it serves ("Extending OpenAPI"): app/web/openapi.py.
+    app.openapi = partial(openapi.document, app)  # type: ignore[method-assign]
     app.state.settings = settings
     templates = Jinja2Templates(directory=ROOT / "templates", context_processors=[_signed_in])  # autoescapes
     app.state.templates = templates
@@ -81,18 +85,15 @@ def create_app(settings: Settings | None = None, *, clock: Clock | None = None) 
     install_error_handlers(app)
     app.put_in_front(settings)
     for router in (
-        api.router,
+        *api.ROUTERS,
         events.router,
         events.page_router,
         login.router,
         login.account,
         pages.router,
         docs.router,
-        review.api_router,
-        review.page_router,
-        progress.api_router,
-        progress.page_router,
-        studies.router,
+        review.router,
+        progress.router,
         study_pages.join,
         study_pages.router,
         study_pages.research,

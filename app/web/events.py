@@ -245,7 +245,7 @@ async def stream(
     response_class=EventSourceResponse,
     responses={401: {"description": "not signed in"}, 404: {"description": "no such session"}},
 )
-async def events(
+async def follow_events(
     session_id: str,
     _session: Annotated[SessionInfo, Depends(existing_session)],
     live: LiveDep,

@@ -26,7 +26,7 @@ from app.live.errors import Conflict, InvalidRequest, LimitReached, TooLate
 from app.live.service import LiveService
 from app.sessions.export import export_bytes
 from app.store import SessionNotFound, StoreError
-from app.web.api import run_decision
+from app.web.api.decisions import run_decision
 from app.web.auth import Principal, UserDep, allow, page_user
 from app.web.coaching_views import coach_default
 from app.web.deps import LiveDep, SettingsDep, StoreDep, TemplatesDep
@@ -217,7 +217,7 @@ async def decide(
     action: Annotated[str, Form(max_length=40)] = "",
 ) -> Response:
     """Accept (``action`` empty) or override the proposal the page showed: the API's one way
-    (:func:`~app.web.api.run_decision`)."""
+    (:func:`~app.web.api.decisions.run_decision`)."""
     try:
         await run_decision(live, session_id, proposal_id, action or None, decided_by=user.user.username)
     except SessionNotFound as exc:

@@ -1,4 +1,5 @@
-"""The review's coaching parts: the scorecard (JSON and a fragment), the policy map, the replay.
+"""The review's coaching parts: the scorecard fragment, the policy map, the replay (its JSON
+scorecard is :mod:`app.web.api.scorecard`).
 
 A review is computed once per ended session and kept (:class:`ReviewCache`): the expert's rerun
 of the same child and seed, the learner's final state and the robot's agreement take about a
@@ -22,16 +23,12 @@ from fastapi.responses import HTMLResponse
 from app.domain import Permission, Status
 from app.sessions.coaching import SessionReview, review_session
 from app.store import Store
-from app.web.api import _ERRORS, json_response
-from app.web.auth import allow, api_user, page_user
-from app.web.coaching_schemas import ScorecardOut
+from app.web.auth import allow, page_user
 from app.web.deps import StoreDep, TemplatesDep
 from app.web.review_views import ERROR_WORDS, map_alt, milliseconds, percent, replay_step
 
 T = TypeVar("T")
-SUPERVISE = [allow(Permission.SUPERVISE)]
-api_router = APIRouter(prefix="/api", tags=["api"], responses=_ERRORS, dependencies=[Depends(api_user)])
-page_router = APIRouter(include_in_schema=False, dependencies=[Depends(page_user), *SUPERVISE])
+router = APIRouter(include_in_schema=False, dependencies=[Depends(page_user), allow(Permission.SUPERVISE)])
 SessionId = Annotated[str, Path(max_length=64)]
 
 
@@ -100,16 +97,7 @@ def reviews_of(request: Request) -> ReviewCache:
 ReviewsDep = Annotated[ReviewCache, Depends(reviews_of)]
 
 
-@api_router.get("/sessions/{session_id}/scorecard", response_model=ScorecardOut, dependencies=SUPERVISE)
-def scorecard(session_id: SessionId, store: StoreDep, reviews: ReviewsDep) -> Response:
-    """The session against the expert (the simulated child's own rule): agreement, errors by
-    kind with their steps, response times, final performance against the expert's run of the
-    same child and seed, and the robot's end-of-session agreement."""
-    card = reviews.review(store, session_id).scorecard
-    return json_response(ScorecardOut.of(session_id, card))
-
-
-@page_router.get("/sessions/{session_id}/scorecard", response_class=HTMLResponse)
+@router.get("/sessions/{session_id}/scorecard", response_class=HTMLResponse)
 async def scorecard_part(
     request: Request, session_id: SessionId, store: StoreDep, reviews: ReviewsDep, templates: TemplatesDep
 ) -> Response:
@@ -126,14 +114,14 @@ async def scorecard_part(
     return templates.TemplateResponse(request, "_scorecard.html", ctx)
 
 
-@page_router.get("/sessions/{session_id}/map.png")
+@router.get("/sessions/{session_id}/map.png")
 async def map_png(session_id: SessionId, store: StoreDep, reviews: ReviewsDep) -> Response:
     """What the trainee taught the robot: the learner's final policy, thresholds, wrong decisions."""
     png = await run_in_threadpool(reviews.policy_map, store, session_id)
     return Response(png, media_type="image/png", headers={"Cache-Control": "private, max-age=60"})
 
 
-@page_router.get("/sessions/{session_id}/replay", response_class=HTMLResponse)
+@router.get("/sessions/{session_id}/replay", response_class=HTMLResponse)
 async def replay_part(
     request: Request,
     session_id: SessionId,

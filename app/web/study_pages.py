@@ -22,10 +22,10 @@ from app.studies.analysis import MEASURES
 from app.studies.figure import study_figure
 from app.studies.results import COLUMNS, study_results
 from app.studies.service import StudyService
+from app.web.api.studies import study_errors
 from app.web.auth import UserDep, allow, page_user
 from app.web.deps import AccountsDep, SettingsDep, StudiesDep, TemplatesDep
 from app.web.login import _form, _signed_in
-from app.web.studies import study_errors
 
 router = APIRouter(include_in_schema=False, dependencies=[Depends(page_user), allow(Permission.SUPERVISE)])
 research = APIRouter(include_in_schema=False, dependencies=[Depends(page_user), allow(Permission.READ_ALL)])

@@ -94,7 +94,9 @@ class StudySessionOut(SessionOut):
     steps_total: int = Field(description="the session ends itself after this many steps")
 
 
-class ProgressOut(BaseModel):
+class ParticipantProgressOut(BaseModel):
+    """Where a participant is in a study (``GET /api/studies/{id}/participants/{code}``)."""
+
     participant: str
     stage: str = Field(description="start, session, questionnaire or finished")
     position: int

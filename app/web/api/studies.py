@@ -13,7 +13,7 @@ from collections.abc import Iterator
 from contextlib import contextmanager
 from typing import Annotated, Literal
 
-from fastapi import APIRouter, Depends, HTTPException, Query, Request, Response, status
+from fastapi import HTTPException, Query, Request, Response, status
 
 from app.domain import Permission
 from app.sessions.codebook import MEDIA_TYPES
@@ -23,13 +23,13 @@ from app.studies.analysis import raw_tlx
 from app.studies.design import StudyError
 from app.studies.results import datapackage, results_bytes, study_results
 from app.studies.service import NotAStudySession, Progress, StudyFinished, StudyService
-from app.web.api import _ERRORS, json_response
-from app.web.auth import Principal, UserDep, allow, api_user
+from app.web.api.routing import SUPERVISE, json_response, resource_router
+from app.web.auth import Principal, UserDep, allow
 from app.web.deps import StudiesDep
 from app.web.study_schemas import (
     EnrolIn,
     EnrolmentOut,
-    ProgressOut,
+    ParticipantProgressOut,
     QuestionnaireIn,
     QuestionnaireOut,
     StudyCreate,
@@ -37,14 +37,8 @@ from app.web.study_schemas import (
     StudySessionOut,
 )
 
-router = APIRouter(
-    prefix="/api",
-    tags=["studies"],
-    responses={**_ERRORS, 410: {"description": "the participant has finished every condition"}},
-    dependencies=[Depends(api_user)],
-)
+router = resource_router("studies", {410: {"description": "the participant has finished every condition"}})
 RESEARCH = [allow(Permission.READ_ALL)]
-SUPERVISE = [allow(Permission.SUPERVISE)]
 
 
 @contextmanager
@@ -91,8 +85,8 @@ def session_out(info: SessionInfo, tie: StudySession) -> StudySessionOut:
     return StudySessionOut.model_validate(_Tied(info, tie))
 
 
-def progress_out(now: Progress) -> ProgressOut:
-    return ProgressOut(
+def progress_out(now: Progress) -> ParticipantProgressOut:
+    return ParticipantProgressOut(
         participant=now.participant.code,
         stage=now.stage,
         position=now.position,
@@ -125,7 +119,7 @@ def get_study(study_id: str, studies: StudiesDep) -> Response:
 @router.post(
     "/studies/{study_id}/participants", status_code=201, response_model=EnrolmentOut, dependencies=RESEARCH
 )
-def enrol(study_id: str, body: EnrolIn, request: Request, studies: StudiesDep) -> Response:
+def enrol_participant(study_id: str, body: EnrolIn, request: Request, studies: StudiesDep) -> Response:
     """Enrol the next participant (P01, P02, …) with the next order of the Latin square."""
     with study_errors():
         done = studies.enrol(study_id, body.username)
@@ -135,8 +129,10 @@ def enrol(study_id: str, body: EnrolIn, request: Request, studies: StudiesDep) -
     return json_response(out, status.HTTP_201_CREATED)
 
 
-@router.get("/studies/{study_id}/participants/{code}", response_model=ProgressOut, dependencies=SUPERVISE)
-def progress(study_id: str, code: str, user: UserDep, studies: StudiesDep) -> Response:
+@router.get(
+    "/studies/{study_id}/participants/{code}", response_model=ParticipantProgressOut, dependencies=SUPERVISE
+)
+def get_participant_progress(study_id: str, code: str, user: UserDep, studies: StudiesDep) -> Response:
     """Where the participant is: start, session, questionnaire or finished."""
     with study_errors():
         now = studies.progress(study_id, code)
@@ -151,7 +147,7 @@ def progress(study_id: str, code: str, user: UserDep, studies: StudiesDep) -> Re
     responses={200: {"model": StudySessionOut, "description": "the session that runs, again"}},
     dependencies=SUPERVISE,
 )
-def next_session(study_id: str, code: str, user: UserDep, studies: StudiesDep) -> Response:
+def start_next_session(study_id: str, code: str, user: UserDep, studies: StudiesDep) -> Response:
     """The participant's next session (201); the running one again (200); 409 while a
     questionnaire is owed; 410 when every condition is done."""
     with study_errors():
@@ -166,7 +162,7 @@ def next_session(study_id: str, code: str, user: UserDep, studies: StudiesDep) -
     response_model=QuestionnaireOut,
     dependencies=SUPERVISE,
 )
-def questionnaire(session_id: str, body: QuestionnaireIn, studies: StudiesDep) -> Response:
+def answer_questionnaire(session_id: str, body: QuestionnaireIn, studies: StudiesDep) -> Response:
     """The raw NASA-TLX of an ended study session (409 before it has ended, or twice)."""
     with study_errors():
         answer = studies.answer(session_id, body.model_dump())
@@ -190,7 +186,7 @@ _RESULT_TYPES: dict[str, object] = {
 
 
 @router.get("/studies/{study_id}/results", dependencies=RESEARCH, responses={200: {"content": _RESULT_TYPES}})
-def results(
+def get_study_results(
     study_id: str,
     studies: StudiesDep,
     format: Annotated[ResultFormat, Query(description="json, csv or parquet")] = "json",
@@ -206,7 +202,7 @@ def results(
 
 
 @router.get("/studies/{study_id}/datapackage.json", dependencies=RESEARCH)
-def results_codebook(
+def get_results_codebook(
     study_id: str,
     studies: StudiesDep,
     format: Annotated[Literal["csv", "parquet"], Query(description="the results file it describes")] = "csv",
