@@ -17,7 +17,7 @@ from starlette.types import ASGIApp, Receive, Scope, Send
 
 from app.config import Settings
 from app.live.clock import Clock
-from app.web import api, docs, events, login, openapi, pages, progress, review, study_pages
+from app.web import api, docs, events, login, openapi, pages, progress, review, study_pages, views
 from app.web.errors import BodySizeLimit, install_error_handlers
 from app.web.lifespan import make_lifespan
 from app.web.security import Guard
@@ -79,7 +79,7 @@ def create_app(settings: Settings | None = None, *, clock: Clock | None = None) 
     # FastAPI's way to change the document it serves ("Extending OpenAPI"): app/web/openapi.py.
     app.openapi = partial(openapi.document, app)  # type: ignore[method-assign]
     app.state.settings = settings
-    templates = Jinja2Templates(directory=ROOT / "templates", context_processors=[_signed_in])  # autoescapes
+    templates = Jinja2Templates(env=views.environment(ROOT / "templates"), context_processors=[_signed_in])
     app.state.templates = templates
     app.state.reviews = review.ReviewCache()
     install_error_handlers(app)

@@ -18,26 +18,23 @@ live event is serialised once, however many streams follow its session.
 
 from __future__ import annotations
 
-import json
 from collections.abc import AsyncIterator, Callable, Iterable
-from typing import Annotated, Any
+from typing import Annotated
 
 from fastapi import APIRouter, Depends, Request
 from fastapi.concurrency import run_in_threadpool
 from fastapi.sse import EventSourceResponse, ServerSentEvent
 from jinja2 import Environment
-from markupsafe import escape
 from pydantic import BaseModel
 
-from app.domain import ACTION_NAMES, Permission
+from app.domain import Permission
 from app.live.broker import CLOSED, Broker, Event
 from app.live.service import LiveService
 from app.live.snapshot import Snapshot
 from app.store import SessionInfo
 from app.web.auth import allow, api_user, page_user
-from app.web.coaching_views import coach_line
 from app.web.deps import BrokerDep, LiveDep, TemplatesDep
-from app.web.present import chart_point, header, live_page, outcome, proposal, readings, recent
+from app.web.fragments import LivePage, changes
 from app.web.schemas import (
     ProposalEventOut,
     ProposalOut,
@@ -47,6 +44,7 @@ from app.web.schemas import (
     StepEventOut,
     StepOut,
 )
+from app.web.views import Fragment
 
 #: How long a browser waits before it reconnects (ms).
 RETRY_MS = 1000
@@ -119,43 +117,19 @@ def json_events(event: Event, _env: Environment | None = None) -> list[ServerSen
 # == HTML fragments, for the live page =============================================================
 
 
-Part = tuple[str, str, dict[str, Any]]
-"""An SSE event of the page: its name, the template that renders it ("" for plain text) and its context."""
-
 #: The last event of a page's stream when the server stops (the page says so and reconnects).
 STOPPING = ServerSentEvent(event="stopping", raw_data="stopping")
 
 
-def _fragments(env: Environment | None, seq: int, parts: Iterable[Part]) -> list[ServerSentEvent]:
+def as_events(parts: Iterable[Fragment], env: Environment | None, seq: int) -> list[ServerSentEvent]:
+    """Fragments as SSE events: each named after its place on the page, ``seq`` as the id."""
     assert env is not None, "the page's fragments need the templates"
-    out = []
-    for name, template, ctx in parts:
-        html = env.get_template(template).render(ctx) if template else str(ctx["text"])
-        out.append(ServerSentEvent(event=name, raw_data=html.strip(), id=str(seq)))
-    return out
-
-
-def _said(text: str) -> dict[str, Any]:
-    return {"text": str(escape(text))}
+    return [ServerSentEvent(event=p.event, raw_data=p.render(env).strip(), id=str(seq)) for p in parts]
 
 
 def page_snapshot(snap: Snapshot, env: Environment | None) -> list[ServerSentEvent]:
     """The first events of a page's stream: every part of the page, and the charts' history."""
-    views = live_page(snap)
-    parts: list[Part] = [
-        ("header", "_header.html", views),
-        ("proposal", "_proposal.html", views),
-        ("child", "_gauges.html", views),
-        ("outcome", "_outcome.html", views),
-        ("recent", "_recent.html", views),
-    ]
-    if views["p"] is not None:
-        parts.append(("say-proposal", "", _said(views["p"].announcement)))
-    history = {"server_time": snap.server_time.isoformat(), "steps": [chart_point(s) for s in snap.history]}
-    parts.append(("history", "", {"text": json.dumps(history, separators=(",", ":"))}))
-    if views["h"].ended:
-        parts.append(("ended", "", {"text": "ended"}))
-    events = _fragments(env, snap.seq, parts)
+    events = as_events(LivePage.of(snap).fragments(), env, snap.seq)
     events[0].retry = RETRY_MS
     return events
 
@@ -163,48 +137,9 @@ def page_snapshot(snap: Snapshot, env: Environment | None) -> list[ServerSentEve
 def page_events(event: Event, env: Environment | None) -> list[ServerSentEvent]:
     """A live event as the fragments it changes, rendered once for every page that follows it."""
     cached = event.encoded.get("page")
-    if cached is not None:
-        return list(cached)
-    parts: list[Part]
-    if event.kind == "step":
-        record, info = event.data
-        card, coached = outcome(record, info), coach_line(record, info)
-        parts = [
-            ("header", "_header.html", {"h": header(info)}),
-            ("child", "_gauges.html", {"readings": readings(record.state_after, info)}),
-            ("outcome", "_outcome.html", {"o": card, "coach": coached}),
-            ("recent-item", "_recent_item.html", {"r": recent(record, info), "sid": event.session_id}),
-            ("say-outcome", "", _said(card.announcement + (f" {coached.announcement}" if coached else ""))),
-            ("point", "", {"text": json.dumps(chart_point(record), separators=(",", ":"))}),
-        ]
-    elif event.kind == "exclusion":
-        record, info = event.data
-        item = {"r": recent(record, info), "sid": event.session_id, "oob": True}
-        parts = [
-            ("header", "_header.html", {"h": header(info)}),
-            ("patch", "_recent_item.html", item),  # swapped in place, by its id
-            (
-                "say-outcome",
-                "",
-                _said(f"Step {record.step} is marked as a mistake: its learning is taken back."),
-            ),
-        ]
-    elif event.kind == "proposal":
-        pending = proposal(event.data, event.session_id)
-        ctx = {"sid": event.session_id, "status": "running", "p": pending, "actions": ACTION_NAMES}
-        parts = [("proposal", "_proposal.html", ctx), ("say-proposal", "", _said(pending.announcement))]
-    else:
-        h = header(event.data)
-        parts = [("header", "_header.html", {"h": h})]
-        if not h.running:  # running again: the proposal event that follows redraws the card
-            said = "The session has ended." if h.ended else "Paused: the countdown is stopped."
-            parts += [("proposal", "_proposal.html", {"sid": h.id, "status": h.status, "p": None})]
-            parts += [("say-proposal", "", _said(said))]
-        if h.ended:
-            parts.append(("ended", "", {"text": "ended"}))
-    rendered = _fragments(env, event.seq, parts)
-    event.encoded["page"] = rendered
-    return list(rendered)
+    if cached is None:
+        cached = event.encoded["page"] = as_events(changes(event), env, event.seq)
+    return list(cached)
 
 
 # == the streams ===================================================================================

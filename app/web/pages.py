@@ -1,6 +1,8 @@
 """HTML pages: home (the new-session form and the sessions), live supervision, review.
 
-The routes parse the request, call the live service and render a template; the views they print
+The routes parse the request, call the live service and show a typed view (:mod:`app.web.views`):
+:class:`HomePage`, :class:`SessionsTable`, :class:`ReviewPage`, and the live page's
+:class:`~app.web.fragments.LivePage`, whose parts the event stream pushes again; the words they hold
 come from :mod:`app.web.present` and the sentences from :mod:`app.web.messages`. A page's form is
 turned into the same :class:`~app.web.schemas.SessionCreate` body the JSON API takes. The live
 page's buttons post here (``/sessions/{id}/decisions``, ``/sessions/{id}/control``); what a
@@ -13,11 +15,14 @@ from __future__ import annotations
 
 import json
 from collections import Counter
-from typing import Annotated, Any, Literal
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from typing import Annotated, Any, ClassVar, Literal
 
 from fastapi import APIRouter, Depends, Form, Path, Query, Request, status
 from fastapi.concurrency import run_in_threadpool
 from fastapi.responses import HTMLResponse, RedirectResponse, Response
+from fastapi.templating import Jinja2Templates
 from markupsafe import escape
 from pydantic import ValidationError
 
@@ -30,10 +35,12 @@ from app.web.api.decisions import run_decision
 from app.web.auth import Principal, UserDep, allow, page_user
 from app.web.coaching_views import coach_default
 from app.web.deps import LiveDep, SettingsDep, StoreDep, TemplatesDep
+from app.web.fragments import LivePage
 from app.web.messages import control_refused, export_filename, form_problems, refusal, spec_problems
-from app.web.present import LEARNERS, chart_point, header, live_page, row, shown
+from app.web.present import LEARNERS, Header, Row, chart_point, header, row, shown
 from app.web.schemas import SessionCreate, SessionOut
 from app.web.supervision import UNDO_REASON, undone
+from app.web.views import View, show
 
 router = APIRouter(include_in_schema=False, dependencies=[Depends(page_user), allow(Permission.SUPERVISE)])
 #: The home page shows this many of the newest sessions.
@@ -76,52 +83,102 @@ def form_body(form: dict[str, str]) -> SessionCreate:
     return SessionCreate.model_validate(body)
 
 
-def home_context(live: LiveService, default_countdown_s: float | None, user: Principal) -> dict[str, Any]:
-    """What the home page shows: the form's choices and the newest sessions (one's own; a
-    researcher's: all)."""
+def newest_sessions(live: LiveService, user: Principal) -> tuple[SessionOut, ...]:
+    """The newest sessions the home page lists: one's own; a researcher's: everyone's."""
     owner = None if user.may(Permission.READ_ALL) else user.user.username
     newest = live.list_sessions(owner=owner, limit=HOME_SESSIONS, newest_first=True)
-    return {
-        "sessions": [SessionOut.model_validate(s) for s in newest],
-        "models": live.shelf.names() if live.shelf else [],
-        "profiles": {p.value: t for p, t in PAPER_CHILDREN.items()},
-        "learners": LearnerName.values(),
-        "learner_words": LEARNERS,
-        "default_countdown_s": default_countdown_s,
-        "coach_default": coach_default(user),
-    }
+    return tuple(SessionOut.model_validate(s) for s in newest)
 
 
-def review_context(live: LiveService, session_id: str) -> dict[str, Any]:
-    """What the review page shows, from one read of the log: counts, charts, the table."""
-    info = live.get(session_id)
-    records = live.history(session_id)
-    kinds = Counter(r.decision for r in records)
-    points = [chart_point(r) for r in records]
-    return {
-        "h": header(info),
-        "steps": [row(r, info) for r in records],
-        "accepted": kinds[DecisionKind.ACCEPTED],
-        "overridden": kinds[DecisionKind.OVERRIDDEN],
-        "timed_out": kinds[DecisionKind.TIMED_OUT],
-        "final": shown(records[-1].state_after[0]) if records else None,
-        # Inside <script>: "<" escaped, so that no text can close the element.
-        "chart_json": json.dumps(points, separators=(",", ":")).replace("<", "\\u003c"),
-    }
+@dataclass(frozen=True, slots=True)
+class SessionsTable(View):
+    """The home page's list of sessions (refreshed by htmx every few seconds)."""
+
+    template: ClassVar[str] = "_sessions.html"
+    sessions: tuple[SessionOut, ...]
 
 
-def live_context(live: LiveService, session_id: str) -> dict[str, Any]:
-    """What the live page's first paint shows: the same views the stream's snapshot pushes."""
-    snap = live.snapshot(session_id)
-    return {**live_page(snap), "server_time": snap.server_time.isoformat()}
+@dataclass(frozen=True, slots=True)
+class HomePage(View):
+    """The new-session form, then the newest sessions."""
+
+    template: ClassVar[str] = "home.html"
+    sessions: tuple[SessionOut, ...]
+    models: list[str]
+    """The pretrained models a session may start from."""
+    profiles: dict[str, tuple[float, float]]
+    """The paper's children: their motivation and engagement thresholds."""
+    learners: tuple[str, ...]
+    learner_words: dict[str, str]
+    default_countdown_s: float | None
+    coach_default: bool
+    form: Mapping[str, str] = field(default_factory=dict)
+    """What was typed, when the form was refused (it is shown again)."""
+    problems: Mapping[str, str] = field(default_factory=dict)
+    """What is wrong, per field (``"form"``: the form as a whole)."""
+
+    @classmethod
+    def of(
+        cls,
+        live: LiveService,
+        default_countdown_s: float | None,
+        user: Principal,
+        form: Mapping[str, str] | None = None,
+        problems: Mapping[str, str] | None = None,
+    ) -> HomePage:
+        return cls(
+            newest_sessions(live, user),
+            live.shelf.names() if live.shelf else [],
+            {p.value: t for p, t in PAPER_CHILDREN.items()},
+            LearnerName.values(),
+            LEARNERS,
+            default_countdown_s,
+            coach_default(user),
+            form or {},
+            problems or {},
+        )
 
 
-def not_found(request: Request, templates: Any, exc: SessionNotFound) -> Response:
+@dataclass(frozen=True, slots=True)
+class ReviewPage(View):
+    """A session's review, from one read of the log: counts, charts, the table."""
+
+    template: ClassVar[str] = "review.html"
+    session: Header
+    steps: tuple[Row, ...]
+    accepted: int
+    overridden: int
+    timed_out: int
+    final: str | None
+    """The child's final performance, as the gauges cut it (``None``: no steps)."""
+    chart_json: str
+    """The charts' steps as JSON for a ``<script>`` element ("<" escaped: no text can close it)."""
+
+    @classmethod
+    def of(cls, live: LiveService, session_id: str) -> ReviewPage:
+        info = live.get(session_id)
+        records = live.history(session_id)
+        kinds = Counter(r.decision for r in records)
+        points = [chart_point(r) for r in records]
+        return cls(
+            header(info),
+            tuple(row(r, info) for r in records),
+            kinds[DecisionKind.ACCEPTED],
+            kinds[DecisionKind.OVERRIDDEN],
+            kinds[DecisionKind.TIMED_OUT],
+            shown(records[-1].state_after[0]) if records else None,
+            json.dumps(points, separators=(",", ":")).replace("<", "\\u003c"),
+        )
+
+
+def not_found(request: Request, templates: Jinja2Templates, exc: SessionNotFound) -> Response:
     ctx = {"title": "Not found", "detail": str(exc), "back": None}
     return templates.TemplateResponse(request, "message.html", ctx, status_code=404)
 
 
-def answer(request: Request, templates: Any, session_id: str, text: str, code: int = 200) -> Response:
+def answer(
+    request: Request, templates: Jinja2Templates, session_id: str, text: str, code: int = 200
+) -> Response:
     """What a post from the live page gets: the notice's sentence (htmx) or the page again."""
     if request.headers.get("HX-Request"):
         return HTMLResponse(str(escape(text)), status_code=code)
@@ -135,16 +192,14 @@ def answer(request: Request, templates: Any, session_id: str, text: str, code: i
 def home(
     request: Request, user: UserDep, live: LiveDep, settings: SettingsDep, templates: TemplatesDep
 ) -> Response:
-    ctx = home_context(live, settings.countdown_s, user)
-    return templates.TemplateResponse(request, "home.html", {**ctx, "form": {}, "problems": {}})
+    return show(request, templates, HomePage.of(live, settings.countdown_s, user))
 
 
 @router.get("/partials/sessions", response_class=HTMLResponse)
 def sessions_table(
     request: Request, user: UserDep, live: LiveDep, settings: SettingsDep, templates: TemplatesDep
 ) -> Response:
-    ctx = home_context(live, settings.countdown_s, user)
-    return templates.TemplateResponse(request, "_sessions.html", ctx)
+    return show(request, templates, SessionsTable(newest_sessions(live, user)))
 
 
 @router.post("/sessions", response_class=HTMLResponse)
@@ -162,18 +217,16 @@ async def create(
         problems = spec_problems(str(exc))
     else:
         return RedirectResponse(f"/sessions/{info.id}", status_code=status.HTTP_303_SEE_OTHER)
-    ctx = await run_in_threadpool(home_context, live, settings.countdown_s, user)
-    return templates.TemplateResponse(
-        request, "home.html", {**ctx, "form": form, "problems": problems}, status_code=422
-    )
+    page = await run_in_threadpool(HomePage.of, live, settings.countdown_s, user, form, problems)
+    return show(request, templates, page, status_code=422)
 
 
 @router.get("/sessions/{session_id}", response_class=HTMLResponse)
 def session_page(request: Request, session_id: str, live: LiveDep, templates: TemplatesDep) -> Response:
     try:
         if live.get(session_id).status is Status.ENDED:
-            return templates.TemplateResponse(request, "review.html", review_context(live, session_id))
-        return templates.TemplateResponse(request, "live.html", live_context(live, session_id))
+            return show(request, templates, ReviewPage.of(live, session_id))
+        return show(request, templates, LivePage.of(live.snapshot(session_id)))
     except SessionNotFound as exc:
         return not_found(request, templates, exc)
 
@@ -181,10 +234,10 @@ def session_page(request: Request, session_id: str, live: LiveDep, templates: Te
 @router.get("/sessions/{session_id}/review", response_class=HTMLResponse)
 def review_page(request: Request, session_id: str, live: LiveDep, templates: TemplatesDep) -> Response:
     try:
-        ctx = review_context(live, session_id)
+        page = ReviewPage.of(live, session_id)
     except SessionNotFound as exc:
         return not_found(request, templates, exc)
-    return templates.TemplateResponse(request, "review.html", ctx)
+    return show(request, templates, page)
 
 
 @router.get("/sessions/{session_id}/export")

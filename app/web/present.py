@@ -1,6 +1,7 @@
 """What the pages show, in words: values read against the child's thresholds, steps, proposals.
 
-The templates print these views and decide nothing. Two rules a trainee relies on:
+The templates print these views and decide nothing; :mod:`app.web.fragments` puts them into the
+live page's parts. Two rules a trainee relies on:
 
 - **A value is never shown on the wrong side of its threshold.** Rounding 0.5989 to "0.60" put
   it visually at a 0.6 threshold it is below; :func:`shown` cuts digits towards the true side
@@ -13,15 +14,12 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from decimal import ROUND_FLOOR, Decimal
-from typing import Any
 
 from app.domain import ACTION_NAMES, STATE_NAMES, Action, CountdownPolicy, DecisionKind, Status
 from app.engine import StepRecord
 from app.live.session import PendingProposal
-from app.live.snapshot import Snapshot
 from app.store import SessionInfo
 from app.supervisor import paper_rule
-from app.web.coaching_views import coach_line
 from app.web.supervision import notice, wait_words, warning_lines
 
 MINUS = "\u2212"
@@ -394,27 +392,3 @@ def header(info: SessionInfo) -> Header:
         spec.pretrained,
         notice(info),
     )
-
-
-# -- a whole live page ------------------------------------------------------------------------
-
-#: Lines in the recent-steps list.
-RECENT_STEPS = 30
-
-
-def live_page(snap: Snapshot) -> dict[str, Any]:
-    """Everything the live page's fragments print, from a snapshot (the page and the stream's first event)."""
-    info = snap.session
-    last = snap.history[-1] if snap.history else None
-    state = snap.proposal.state if snap.proposal else (last.state_after if last else None)
-    return {
-        "sid": info.id,
-        "h": header(info),
-        "status": info.status.value,
-        "p": None if snap.proposal is None else proposal(snap.proposal, info.id),
-        "readings": [] if state is None else readings(state, info),
-        "o": None if last is None else outcome(last, info),
-        "coach": None if last is None else coach_line(last, info),
-        "recent": [recent(s, info) for s in reversed(list(snap.history)[-RECENT_STEPS:])],
-        "actions": ACTION_NAMES,
-    }

@@ -7,6 +7,7 @@ draws the figures as server-rendered SVG (two small charts) above the table that
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import ClassVar
 
 from fastapi import APIRouter, Depends, Request, Response
 from fastapi.concurrency import run_in_threadpool
@@ -17,6 +18,7 @@ from app.sessions.progress import SessionProgress, progress
 from app.web.api.progress import Username, whose
 from app.web.auth import UserDep, allow, page_user
 from app.web.deps import StoreDep, TemplatesDep
+from app.web.views import View, show
 
 router = APIRouter(include_in_schema=False, dependencies=[Depends(page_user), allow(Permission.SUPERVISE)])
 
@@ -46,7 +48,17 @@ def _line(name: str, css: str, values: list[float | None], top: float, unit: str
     return Line(name, css, " ".join(f"{x},{y}" for x, y, _ in dots), dots)
 
 
-def charts(rows: list[SessionProgress]) -> list[dict[str, object]]:
+@dataclass(frozen=True, slots=True)
+class Chart:
+    """One small chart of the page: its title, the top of its scale, its series."""
+
+    title: str
+    top: str
+    """The scale's top, as its label reads (its bottom is 0)."""
+    lines: list[Line]
+
+
+def charts(rows: list[SessionProgress]) -> list[Chart]:
     """The page's two charts: agreement and interventions (0–100), and the response time."""
     slowest = max((r.median_response_ms or 0 for r in rows), default=0) or 1000.0
     agreement: list[float | None] = [100 * r.agreement for r in rows]
@@ -57,13 +69,30 @@ def charts(rows: list[SessionProgress]) -> list[dict[str, object]]:
         _line("interventions per 100 steps", "interventions", interventions, 100, ""),
     ]
     return [
-        {"title": "Agreement with the expert and interventions, per session", "top": "100", "lines": both},
-        {
-            "title": "Median response time, per session",
-            "top": f"{slowest:.0f} ms",
-            "lines": [_line("median response (ms)", "response", response, slowest, " ms")],
-        },
+        Chart("Agreement with the expert and interventions, per session", "100", both),
+        Chart(
+            "Median response time, per session",
+            f"{slowest:.0f} ms",
+            [_line("median response (ms)", "response", response, slowest, " ms")],
+        ),
     ]
+
+
+@dataclass(frozen=True, slots=True)
+class ProgressPage(View):
+    """A person's sessions: two charts above the table that holds the same figures."""
+
+    template: ClassVar[str] = "progress.html"
+    name: str
+    """Whose progress it is."""
+    rows: list[SessionProgress]
+    charts: list[Chart]
+    people: list[str]
+    """Whom a researcher may pick (empty for a trainee: they see their own)."""
+    w: int = WIDTH
+    h: int = HEIGHT
+    pad: int = PAD
+    """The charts' size and margin (SVG units)."""
 
 
 @router.get("/progress", response_class=HTMLResponse)
@@ -77,13 +106,4 @@ async def progress_page(
     if principal.may(Permission.READ_ALL):
         users = await run_in_threadpool(store.accounts.users)
         people = [u.username for u in users if u.role is Role.TRAINEE or u.username == name]
-    ctx = {
-        "name": name,
-        "rows": rows,
-        "charts": charts(rows),
-        "people": people,
-        "w": WIDTH,
-        "h": HEIGHT,
-        "pad": PAD,
-    }
-    return templates.TemplateResponse(request, "progress.html", ctx)
+    return show(request, templates, ProgressPage(name, rows, charts(rows), people))

@@ -135,4 +135,4 @@ async def replay_part(
     if not review.records:
         return HTMLResponse('<p class="empty">This session has no steps to replay.</p>')
     view = replay_step(review, min(step, len(review.records) - 1))
-    return templates.TemplateResponse(request, "_replay_step.html", {"s": view, "sid": session_id})
+    return templates.TemplateResponse(request, "_replay_step.html", {"replay": view})

@@ -10,14 +10,15 @@ from __future__ import annotations
 
 import contextlib
 import math
-from typing import Any
+from dataclasses import dataclass
+from typing import Any, ClassVar
 from urllib.parse import quote
 
 from fastapi import APIRouter, Depends, HTTPException, Request, status
 from fastapi.responses import HTMLResponse, RedirectResponse, Response
 
 from app.domain import Permission, Status
-from app.store.studies import StudyConflict
+from app.store.studies import StudyConflict, StudyRecord
 from app.studies.analysis import MEASURES
 from app.studies.figure import study_figure
 from app.studies.results import COLUMNS, study_results
@@ -26,6 +27,7 @@ from app.web.api.studies import study_errors
 from app.web.auth import UserDep, allow, page_user
 from app.web.deps import AccountsDep, SettingsDep, StudiesDep, TemplatesDep
 from app.web.login import _form, _signed_in
+from app.web.views import View, show
 
 router = APIRouter(include_in_schema=False, dependencies=[Depends(page_user), allow(Permission.SUPERVISE)])
 research = APIRouter(include_in_schema=False, dependencies=[Depends(page_user), allow(Permission.READ_ALL)])
@@ -44,6 +46,48 @@ SCALES = (
     ("effort", "Effort", "How hard did you have to work to reach your level of performance?"),
     ("frustration", "Frustration", "How insecure, discouraged, irritated, stressed or annoyed were you?"),
 )
+
+
+@dataclass(frozen=True, slots=True)
+class ParticipantPage(View):
+    """Where a participant is: the instructions and the next session, the NASA-TLX, or thanks."""
+
+    template: ClassVar[str] = "study_participate.html"
+    study: StudyRecord
+    code: str
+    """The participant's code (P01, …)."""
+    stage: str
+    """``start``, ``session``, ``questionnaire`` or ``finished``."""
+    position: int
+    total: int
+    steps: int
+    """The next session's steps."""
+    started: bool
+    """Whether the participant has had a session yet (the instructions come before the first)."""
+    session_id: str | None
+    """The session the questionnaire is about."""
+    error: str
+    """Why the last answer was refused ("" when it was not)."""
+    scales: tuple[tuple[str, str, str], ...] = SCALES
+
+
+@dataclass(frozen=True, slots=True)
+class StudyResultsPage(View):
+    """A study's results for its researcher: the figure, mean ± sd per condition, the tests, the rows."""
+
+    template: ClassVar[str] = "study_results.html"
+    id: str
+    name: str
+    participants: int
+    """How many are enrolled."""
+    planned: int
+    conditions: list[str]
+    summary: dict[str, dict[str, str]]
+    """Per condition, per measure: "mean ± sd (n)"."""
+    comparisons: list[dict[str, object]]
+    columns: list[str]
+    rows: list[list[str]]
+    measures: tuple[tuple[str, str], ...] = tuple(MEASURES.items())
 
 
 def _see(url: str) -> RedirectResponse:
@@ -98,19 +142,11 @@ def participate(
     steps = 0
     if condition is not None:
         steps = design.practice_steps if now.position == 0 else design.condition(condition).steps
-    ctx: dict[str, Any] = {
-        "study": study,
-        "code": code,
-        "stage": now.stage,
-        "position": now.position,
-        "total": now.total,
-        "steps": steps,
-        "started": started,
-        "scales": SCALES,
-        "session_id": None if now.session is None else now.session.session_id,
-        "error": error[:200],
-    }
-    return templates.TemplateResponse(request, "study_participate.html", ctx)
+    session_id = None if now.session is None else now.session.session_id
+    page = ParticipantPage(
+        study, code, now.stage, now.position, now.total, steps, started, session_id, error[:200]
+    )
+    return show(request, templates, page)
 
 
 @router.post("/studies/{study_id}/participate/next")
@@ -193,19 +229,19 @@ def results_page(request: Request, study_id: str, studies: StudiesDep, templates
     for r in found.rows:
         values = {**r.as_dict(), "order": ">".join(found.orders.get(r.participant, ()))}
         rows.append([_cell(values.get(name)) for name in table])
-    ctx = {
-        "id": study.id,
-        "name": study.name,
-        "participants": len(studies.store.studies.participants(study_id)),
-        "planned": design.participants,
-        "conditions": found.conditions,
-        "measures": list(MEASURES.items()),
-        "summary": summary,
-        "comparisons": comparisons,
-        "columns": table,
-        "rows": rows,
-    }
-    return templates.TemplateResponse(request, "study_results.html", ctx)
+    enrolled = len(studies.store.studies.participants(study_id))
+    page = StudyResultsPage(
+        study.id,
+        study.name,
+        enrolled,
+        design.participants,
+        found.conditions,
+        summary,
+        comparisons,
+        table,
+        rows,
+    )
+    return show(request, templates, page)
 
 
 @research.get("/studies/{study_id}/figure.png")

@@ -14,13 +14,13 @@ from typing import Any
 
 import httpx
 import pytest
-from jinja2 import Environment, FileSystemLoader
 
 from app.client import SupervisorClient
 from app.config import Settings
 from app.domain import Action
 from app.live.session import PendingProposal
 from app.server import ServerThread
+from app.web.views import environment
 from tests.web.conftest import add_user, bearer
 from tests.web.server_log import uvicorn_warnings
 
@@ -197,9 +197,7 @@ def test_a_page_event_is_rendered_once_for_every_page(live_server: ServerThread)
         proposal["proposal_id"], 0, (0.3, 0.5, 0.6), Action.WAVING, (0.1, 0.9, -0.2), 0.7, at, None, None
     )
     event = Event(sid, 2, "proposal", p)
-    env = Environment(
-        loader=FileSystemLoader(Path(__file__).resolve().parents[2] / "templates"), autoescape=True
-    )
+    env = environment(Path(__file__).resolve().parents[2] / "templates")
     first = page_events(event, env)
     again = page_events(event, env)
     assert [a is b for a, b in zip(first, again, strict=True)] == [True, True]

@@ -5,8 +5,6 @@ from __future__ import annotations
 from datetime import UTC, datetime, timedelta
 from pathlib import Path
 
-from jinja2 import Environment, FileSystemLoader
-
 from app.domain import (
     Action,
     Attention,
@@ -22,13 +20,13 @@ from app.live.broker import Event
 from app.live.session import PendingProposal
 from app.store import SessionInfo
 from app.web.events import page_events
+from app.web.fragments import ProposalCard
 from app.web.present import header, proposal
 from app.web.supervision import notice, undone, wait_words, warning_lines
+from app.web.views import environment
 
 AT = datetime(2027, 1, 15, 8, tzinfo=UTC)
-TEMPLATES = Environment(
-    loader=FileSystemLoader(Path(__file__).resolve().parents[2] / "templates"), autoescape=True
-)
+TEMPLATES = environment(Path(__file__).resolve().parents[2] / "templates")
 
 
 def pending(
@@ -76,10 +74,11 @@ def test_warnings_say_where_and_what_went_badly() -> None:
         "Proposition was overridden at step 31, in a similar state.",
         "After proposition at step 12 of an earlier session, in a similar state, performance fell.",
     ]
-    card = proposal(pending(warnings=ws), "s1")
-    html = TEMPLATES.get_template("_proposal.html").render(sid="s1", status="running", p=card, actions=["a"])
+    card = ProposalCard.of("s1", Status.RUNNING, pending(warnings=ws))
+    html = card.render(TEMPLATES)
     assert html.count('class="warning"') == 2 and "overridden at step 31" in html
-    assert "Warning: Proposition was overridden at step 31" in card.announcement
+    assert card.proposal is not None
+    assert "Warning: Proposition was overridden at step 31" in card.proposal.announcement
 
 
 def test_the_guards_newest_notice_shows_while_it_is_recent() -> None:
