@@ -48,30 +48,30 @@ def test_sigkill_mid_run_keeps_every_committed_step(database_url: str) -> None:
         text=True,
     )
     assert proc.stdout is not None
-    session_id = None
-    committed = -1
+    lines: list[str] = []
     deadline = time.monotonic() + 60
     try:
         while time.monotonic() < deadline:
             line = proc.stdout.readline()
             if not line:
                 break
-            kind, value = line.split()
-            if kind == "session":
-                session_id = value
-            else:
-                committed = int(value)
-                if committed >= 300:
-                    break
+            lines.append(line)
+            if line.startswith("committed") and int(line.split()[1]) >= 300:
+                break
     finally:
         os.kill(proc.pid, signal.SIGKILL)
         proc.wait(timeout=10)
+        # The writer runs ahead of what was read so far: what it printed before it died is in the pipe.
+        lines += proc.stdout.read().splitlines()
         stderr = proc.stderr.read() if proc.stderr else ""
         proc.stdout.close()
         if proc.stderr:
             proc.stderr.close()
     assert proc.returncode == -signal.SIGKILL, stderr
-    assert session_id is not None and committed >= 300
+    session_id = next(line.split()[1] for line in lines if line.startswith("session"))
+    reported = [int(line.split()[1]) for line in lines if line.startswith("committed")]
+    assert reported == list(range(len(reported))) and len(reported) > 300
+    committed = reported[-1]
 
     db = open_database(database_url)
     try:
@@ -79,7 +79,8 @@ def test_sigkill_mid_run_keeps_every_committed_step(database_url: str) -> None:
         store = Store(db)
         rows = store.steps(session_id)
         info = store.get_session(session_id)
-        # Everything reported is there; at most the one step in flight beyond it.
+        # Every step reported committed is there, and nothing beyond what was attempted: the writer
+        # reports each step after its commit, so at most one (committed, not yet reported) follows.
         assert [r.step for r in rows] == list(range(len(rows)))
         assert committed + 1 <= len(rows) <= committed + 2
         assert info.step_count == len(rows)
