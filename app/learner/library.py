@@ -12,8 +12,8 @@ Inputs are standardised by the mean and deviation of the decisions fitted on.
 
 When to refit is a function of the decision log only, and each fit is deterministic, so
 :meth:`LibraryLearner.load_state_dict` refits on the decisions of the last fit and continues
-bit for bit. scikit-learn is an optional dependency (the ``bench`` extra); without it
-``make_learner`` says how to install it.
+bit for bit. scikit-learn is one of SPARC Studio's dependencies (``make install`` installs it);
+where it is missing all the same, ``make_learner`` says how to install it.
 """
 
 from __future__ import annotations
@@ -67,7 +67,7 @@ def _require_sklearn() -> None:
         import sklearn  # noqa: F401
     except ImportError:
         raise ImportError(
-            "the knn, logreg and gp learners need scikit-learn: pip install -e '.[bench]'"
+            "the knn, logreg and gp learners need scikit-learn: reinstall SPARC Studio (make install)"
         ) from None
 
 

@@ -5,8 +5,6 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-pytest.importorskip("sklearn")
-
 from app.learner import make_learner
 from tests.learner.conftest import accuracy, proposals, round_trip, stream, train
 
