@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import ipaddress
 from typing import Annotated
 
 from pydantic import Field, field_validator
@@ -11,6 +12,13 @@ from app.domain import COUNTDOWN_MAX_S, COUNTDOWN_MIN_S
 
 #: Live workers by default (``docs/scaling.md``); the live service's too.
 DECISION_WORKERS = 2
+
+
+def comma_separated(value: object) -> object:
+    """A comma-separated environment variable's items (stripped, empty ones dropped); else ``value``."""
+    if isinstance(value, str):
+        return [item for item in (part.strip() for part in value.split(",")) if item]
+    return value
 
 
 class Settings(BaseSettings):
@@ -77,6 +85,41 @@ class Settings(BaseSettings):
     server_id: str | None = Field(default=None, min_length=1, max_length=64)
     """This process's name in the lease table; unset: host, pid and a random part."""
 
+    # -- signing in (docs/security.md, "Signing in") ----------------------------------------------
+    trusted_proxies: Annotated[tuple[str, ...], NoDecode] = ()
+    """Addresses (or networks, ``10.0.0.0/8``) of the reverse proxies in front of the server, whose
+    ``X-Forwarded-For`` and ``X-Forwarded-Proto`` are believed (comma-separated in
+    ``SPARC_TRUSTED_PROXIES``; uvicorn's ``forwarded_allow_ips``). Empty (the default): nobody's;
+    the client is the connection's peer. Behind a proxy, name it here, or every sign-in seems to
+    come from the proxy's one address and shares its limits."""
+    password_workers: int = Field(default=2, ge=1, le=64)
+    """argon2 hashes (sign-ins, password changes) at once, each on a thread of its own: one costs
+    64 MiB and about half a second of a core, so about one per core."""
+    password_queue: int = Field(default=16, ge=0, le=10_000)
+    """Sign-ins that may wait for a password worker; past them, 429 with ``Retry-After`` before
+    any hashing."""
+
+    @field_validator("trusted_proxies", mode="before")
+    @classmethod
+    def _proxies_list(cls, value: object) -> object:
+        return comma_separated(value)
+
+    @field_validator("trusted_proxies")
+    @classmethod
+    def _proxies_addresses(cls, value: tuple[str, ...]) -> tuple[str, ...]:
+        bad = []
+        for proxy in value:
+            try:
+                ipaddress.ip_network(proxy, strict=False)
+            except ValueError:
+                bad.append(proxy)
+        if bad:
+            raise ValueError(
+                f"trusted_proxies are IP addresses or networks (10.0.0.5, 10.0.0.0/8), comma-separated; "
+                f"not {', '.join(repr(b) for b in bad)}"
+            )
+        return value
+
     @field_validator("countdown_s", mode="before")
     @classmethod
     def _countdown_none(cls, value: object) -> object:
@@ -95,9 +138,7 @@ class Settings(BaseSettings):
     @field_validator("allowed_hosts", mode="before")
     @classmethod
     def _hosts_list(cls, value: object) -> object:
-        if isinstance(value, str):
-            value = [h for h in (part.strip() for part in value.split(",")) if h]
-        return value
+        return comma_separated(value)
 
     @field_validator("allowed_hosts")
     @classmethod

@@ -159,6 +159,10 @@ def uvicorn_config(
         loop="auto",  # uvloop where it is installed (not on Windows), else asyncio
         timeout_keep_alive=max(1, round(settings.keep_alive_s)),
         limit_concurrency=settings.max_connections,
+        # X-Forwarded-For from the trusted proxies only (none by default): uvicorn's default trusts
+        # loopback, and a local client then chose the address the sign-in throttle counts.
+        proxy_headers=bool(settings.trusted_proxies),
+        forwarded_allow_ips=list(settings.trusted_proxies) or None,
         # A line per request costs CPU on the decision path; off unless asked for.
         access_log=settings.access_log,
         lifespan="on",

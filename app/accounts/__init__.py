@@ -4,7 +4,18 @@
 layer and the CLI call; the store keeps only hashes.
 """
 
-from app.accounts.service import AccountService, BadCredentials, SignIn, Throttled, check_username
-from app.accounts.throttle import LoginThrottle
+from app.accounts.service import AccountService, BadCredentials, SignIn, check_username
+from app.accounts.throttle import Limit, LoginThrottle, Throttled
+from app.accounts.work import Busy, PasswordWork
 
-__all__ = ["AccountService", "BadCredentials", "LoginThrottle", "SignIn", "Throttled", "check_username"]
+__all__ = [
+    "AccountService",
+    "BadCredentials",
+    "Busy",
+    "Limit",
+    "LoginThrottle",
+    "PasswordWork",
+    "SignIn",
+    "Throttled",
+    "check_username",
+]

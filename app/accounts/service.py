@@ -2,13 +2,15 @@
 
 Plain Python over the store (no web framework), called by the web layer and the CLI. Every check
 that runs on a request is a SHA-256 and one indexed read; argon2 runs only when a password is set
-or tried.
+or tried, and from the web only on the bounded password workers (:mod:`app.accounts.work`), after
+the attempt was counted by the throttle (:mod:`app.accounts.throttle`).
 """
 
 from __future__ import annotations
 
 import re
 from collections.abc import Callable
+from concurrent.futures import Future
 from dataclasses import dataclass
 from datetime import UTC, datetime, timedelta
 
@@ -20,7 +22,8 @@ from app.accounts.hashing import (
     new_token,
     verify_password,
 )
-from app.accounts.throttle import LoginThrottle
+from app.accounts.throttle import Attempt, LoginThrottle
+from app.accounts.work import Busy, PasswordWork
 from app.domain import Role
 from app.store import AccountError, Store, TokenInfo, User, WebSession
 
@@ -31,14 +34,6 @@ FIRST_ADMIN = "admin"
 
 class BadCredentials(AccountError):
     """A sign-in that did not match (the message never says which part was wrong)."""
-
-
-class Throttled(AccountError):
-    """Too many failed sign-ins: wait ``retry_after_s`` seconds."""
-
-    def __init__(self, retry_after_s: float) -> None:
-        self.retry_after_s = max(1, round(retry_after_s + 0.5))
-        super().__init__(f"too many failed sign-ins: try again in {self.retry_after_s} s")
 
 
 @dataclass(frozen=True, slots=True)
@@ -71,6 +66,7 @@ class AccountService:
         session_ttl_s: float = 12 * 3600,
         link_ttl_s: float = 900,
         throttle: LoginThrottle | None = None,
+        work: PasswordWork | None = None,
     ) -> None:
         self.store = store
         self.accounts = store.accounts
@@ -78,6 +74,12 @@ class AccountService:
         self.session_ttl = timedelta(seconds=session_ttl_s)
         self.link_ttl = timedelta(seconds=link_ttl_s)
         self.throttle = throttle or LoginThrottle(now)
+        self.work = work or PasswordWork()
+        """Where sign-ins and password changes hash: a few at once (``docs/security.md``)."""
+
+    def close(self) -> None:
+        """Finish the password work under way and stop its threads."""
+        self.work.close()
 
     def now(self) -> datetime:
         """The service's clock, as an aware UTC datetime."""
@@ -96,7 +98,8 @@ class AccountService:
         return self.accounts.add_user(name, wanted, hashed)
 
     def set_password(self, username: str, password: str) -> None:
-        """Set (or replace) a user's password; their browsers are signed out."""
+        """Set (or replace) a user's password, as an admin does (``sparc users password``): no
+        current password asked; their browsers are signed out."""
         try:
             hashed = hash_password(check_password(password))
         except ValueError as exc:
@@ -120,19 +123,79 @@ class AccountService:
     # -- browsers -----------------------------------------------------------------------------------
 
     def sign_in(self, username: str, password: str, *, client: str) -> SignIn:
-        """A browser session for a matching name and password; throttled per name and per address."""
+        """A browser session for a matching name and password (waits for :meth:`begin_sign_in`)."""
+        return self.begin_sign_in(username, password, client=client).result()
+
+    def begin_sign_in(self, username: str, password: str, *, client: str) -> Future[SignIn]:
+        """Start a sign-in of ``username`` from the address ``client``, without blocking.
+
+        The attempt is counted at once (:class:`Throttled` past a limit) and the password checked
+        on the password workers (:class:`~app.accounts.work.Busy` when they are full: nothing is
+        counted then). The future holds the browser session, or raises :class:`BadCredentials`.
+        """
         name = username.strip().lower()[:64]
-        keys = (f"user:{name}", f"ip:{client}")
-        wait = self.throttle.wait_s(*keys)
-        if wait > 0:
-            raise Throttled(wait)
-        user = self.accounts.user(name) if USERNAME.fullmatch(name) else None
-        if not verify_password(password[:1024], None if user is None else user.password_hash):
-            self.throttle.failed(*keys)
+        attempt = self.throttle.reserve(name, client)
+        return self._submit(attempt, self._check_sign_in, name, password[:1024], attempt)
+
+    def _check_sign_in(self, name: str, password: str, attempt: Attempt) -> SignIn:
+        try:
+            user = self.accounts.user(name) if USERNAME.fullmatch(name) else None
+            right = verify_password(password, None if user is None else user.password_hash)
+        except BaseException:  # the database failed: the password was never checked
+            attempt.cancelled()
+            raise
+        if not right:
+            attempt.failed()
             raise BadCredentials("wrong username or password")
         assert user is not None
-        self.throttle.succeeded(f"user:{name}")
+        attempt.succeeded()
         return self._start(user)
+
+    def begin_password_change(
+        self, username: str, current: str | None, new: str, *, client: str
+    ) -> Future[SignIn]:
+        """Start changing one's own password, without blocking: ``current`` must be the password
+        the user has (``None`` only when they have none yet: the first run's admin).
+
+        Counted and bounded as a sign-in (:meth:`begin_sign_in`): a stolen browser session cannot
+        guess the current password faster than a sign-in could. The future holds a new browser
+        session (every other one of the user's is signed out), or raises :class:`BadCredentials`
+        (a wrong current password) or :class:`~app.store.AccountError` (a missing one).
+        """
+        try:
+            new = check_password(new)
+        except ValueError as exc:
+            raise AccountError(str(exc)) from None
+        name = check_username(username)
+        attempt = self.throttle.reserve(name, client)
+        return self._submit(attempt, self._change_password, name, current, new, attempt)
+
+    def _change_password(self, name: str, current: str | None, new: str, attempt: Attempt) -> SignIn:
+        try:
+            user = self.accounts.user(name)
+        except BaseException:
+            attempt.cancelled()
+            raise
+        if user is None:
+            attempt.cancelled()
+            raise BadCredentials("no such user")
+        if user.password_hash is not None:
+            if not current:
+                attempt.cancelled()
+                raise AccountError("your current password is needed to set a new one")
+            if not verify_password(current[:1024], user.password_hash):
+                attempt.failed()
+                raise BadCredentials("the current password is wrong")
+        attempt.succeeded()
+        self.accounts.set_password(name, hash_password(new))
+        return self._start(user)
+
+    def _submit(self, attempt: Attempt, job: Callable[..., SignIn], *args: object) -> Future[SignIn]:
+        try:
+            return self.work.submit(job, *args)
+        except Busy:
+            attempt.cancelled()
+            raise
 
     def web_session(self, cookie: str | None) -> WebSession | None:
         """The signed-in browser a cookie stands for, if it is still valid."""

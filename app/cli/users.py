@@ -1,4 +1,4 @@
-"""``sparc users add | list | remove``: the people who may sign in, and their roles.
+"""``sparc users add | list | password | remove``: the people who may sign in, their roles, passwords.
 
 Each command migrates the database first (creating it if need be), so it works on a fresh one.
 """
@@ -78,6 +78,24 @@ def list_(db: DbOption = None) -> None:
         typer.echo(f"{u.username:<24} {u.role:<10} {has:<8} {live[u.username]:>6}  {since}")
 
 
+def password(
+    username: str,
+    password_stdin: Annotated[
+        bool, typer.Option("--password-stdin", help="read the new password from one line of stdin")
+    ] = False,
+    db: DbOption = None,
+) -> None:
+    """Set a user's password (an admin's reset: no current password asked); their browsers are
+    signed out. People change their own on the password page, with the current one."""
+    if not password_stdin:
+        raise fail("the new password comes from stdin, never an argument: pipe it in with --password-stdin")
+    new = read_password_line()
+    name = username.strip().lower()
+    with accounts_of(db) as accounts:
+        accounts.set_password(name, new)
+    typer.echo(f"password of {name} set; their browsers are signed out")
+
+
 def remove(username: str, db: DbOption = None) -> None:
     """Remove a user: tokens revoked, browsers signed out; their sessions and decisions stay."""
     name = username.strip().lower()
@@ -97,5 +115,8 @@ def add_group(cli: typer.Typer, name: str, help: str, commands: dict[str, Callab
 def register(cli: typer.Typer) -> None:
     """Add ``sparc users``."""
     add_group(
-        cli, "users", "People: add, list and remove users.", {"add": add, "list": list_, "remove": remove}
+        cli,
+        "users",
+        "People: add, list and remove users, set a password.",
+        {"add": add, "list": list_, "password": password, "remove": remove},
     )

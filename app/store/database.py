@@ -5,6 +5,9 @@ SQLite (see FINDINGS.md): WAL, ``synchronous=FULL`` (a commit survives a power c
 the driver's own transaction handling is switched off and a ``begin`` listener emits ``BEGIN``,
 or ``BEGIN IMMEDIATE`` for connections made by :attr:`Database.writer`, so that a writing
 transaction takes the write lock up front and never fails half-way with "database is locked".
+The main file is never memory-mapped (``mmap_size=0``). Once a store uses a SQLite file, its
+three files are watched (:mod:`app.store.files`): checked before every transaction and commit,
+and never created again by a new connection.
 """
 
 from __future__ import annotations
@@ -27,6 +30,7 @@ from sqlalchemy.engine import URL, Connection, Engine, make_url
 
 from app.store.between import TurnLock, turn_file
 from app.store.errors import IncompatibleDatabase, StorageUnavailable, StoreError
+from app.store.files import DatabaseFiles
 
 DEFAULT_URL = "sqlite:///./data/sparc.db"
 MIGRATIONS_DIR = Path(__file__).resolve().parents[2] / "migrations"
@@ -89,7 +93,18 @@ def storage_error(err: exc.DBAPIError, what: str) -> StoreError:
     return StoreError(f"{what}: {text.strip()}")
 
 
-def _install_sqlite_listeners(engine: Engine) -> None:
+def _install_sqlite_listeners(engine: Engine, files: DatabaseFiles | None) -> None:
+    if files is not None:
+
+        @event.listens_for(engine, "do_connect")
+        def _existing_file_only(
+            _dialect: Any, _record: Any, cargs: list[Any], cparams: dict[str, Any]
+        ) -> None:
+            # Once watched, a new connection opens the file that is there, never a new empty one.
+            if files.watched:
+                cargs[:1] = [files.open_uri]
+                cparams["uri"] = True
+
     @event.listens_for(engine, "connect")
     def _on_connect(dbapi_connection: sqlite3.Connection, _record: Any) -> None:
         # Let SQLAlchemy emit BEGIN itself (the driver's implicit transactions are unreliable).
@@ -100,11 +115,14 @@ def _install_sqlite_listeners(engine: Engine) -> None:
             cursor.execute("PRAGMA foreign_keys = ON")
             cursor.execute("PRAGMA synchronous = FULL")
             cursor.execute("PRAGMA journal_mode = WAL")
+            cursor.execute("PRAGMA mmap_size = 0")  # a mapped file changed under us would be a SIGBUS
         finally:
             cursor.close()
 
     @event.listens_for(engine, "begin")
     def _on_begin(conn: Connection) -> None:
+        if files is not None:
+            files.check()  # the files deleted, replaced or read-only: 503 before touching them
         mode = conn.get_execution_options().get("sqlite_begin", "DEFERRED")
         sql = "BEGIN IMMEDIATE" if mode == "IMMEDIATE" else "BEGIN"
         # On the driver's connection: every decision begins a transaction, and SQLAlchemy's own
@@ -124,47 +142,28 @@ class Database:
         self.url = engine.url
         #: The engine to write with: on SQLite its transactions start with ``BEGIN IMMEDIATE``.
         self.writer: Engine = engine.execution_options(sqlite_begin="IMMEDIATE")
-        database = engine.url.database or ""
-        self._file = (
-            os.path.abspath(database)
-            if engine.dialect.name == "sqlite"
-            and database not in ("", ":memory:")
-            and not database.startswith("file:")
-            else None
-        )
-        self._identity: tuple[int, int] | None = None
+        self.files = sqlite_files(engine.url)
+        """A SQLite file's three files, watched once a store uses them (``None`` for another database)."""
 
     def check_file(self) -> None:
-        """Raise :class:`StorageUnavailable` if the SQLite file was deleted or replaced since first seen.
+        """Raise :class:`StorageUnavailable` if the SQLite file, its ``-wal`` or ``-shm`` was
+        deleted, replaced or made read-only since first seen (:mod:`app.store.files`).
 
         An open SQLite connection keeps writing to a deleted file's inode: commits "succeed" and are
-        lost at the next start. The writer calls this before every commit, so no decision is
-        acknowledged after the file went away (one ``stat``, a few microseconds).
+        lost at the next start. The store calls this once to begin watching, and the writer before
+        every commit, so no decision is acknowledged after a file went away (three ``stat`` and
+        three ``access`` calls, a few microseconds).
         """
-        if self._file is None:
+        if self.files is None:
             return
-        try:
-            st = os.stat(self._file)
-        except FileNotFoundError:
-            if self._identity is None:
-                return  # not created yet
-            raise StorageUnavailable(
-                f"the database file {self._file} was deleted while the server ran; nothing more is "
-                "stored: put it back (or restart on a new one) — what was acknowledged before is in it"
-            ) from None
-        identity = (st.st_dev, st.st_ino)
-        if self._identity is None:
-            self._identity = identity
-        elif identity != self._identity:
-            raise StorageUnavailable(
-                f"the database file {self._file} was replaced while the server ran; nothing more is "
-                "stored until the server restarts on it"
-            )
+        if not self.files.watched:
+            self.files.watch()
+        self.files.check()
 
     def turns(self) -> TurnLock | None:
         """The lock by which writers of several processes take turns on this SQLite file
         (``app/store/between.py``); ``None`` for another database, whose own locks queue them."""
-        return None if self._file is None or not TurnLock.available else TurnLock(turn_file(self._file))
+        return None if self.files is None or not TurnLock.available else TurnLock(turn_file(self.files.path))
 
     @property
     def is_sqlite(self) -> bool:
@@ -235,8 +234,18 @@ class Database:
         return "\n".join(str(r[0]) for r in rows)
 
     def dispose(self) -> None:
-        """Close every pooled connection."""
+        """Close every pooled connection, and the one that keeps the files (:mod:`app.store.files`)."""
         self.engine.dispose()
+        if self.files is not None:
+            self.files.close()
+
+
+def sqlite_files(url: URL) -> DatabaseFiles | None:
+    """The files of a SQLite database at a path (``None`` for memory, a ``file:`` URI or a server)."""
+    database = url.database or ""
+    if url.get_backend_name() != "sqlite" or database in ("", ":memory:") or database.startswith("file:"):
+        return None
+    return DatabaseFiles(os.path.expanduser(database))
 
 
 def open_database(url: str = DEFAULT_URL, **engine_kwargs: Any) -> Database:
@@ -255,10 +264,18 @@ def open_database(url: str = DEFAULT_URL, **engine_kwargs: Any) -> Database:
                 raise StoreError(f"cannot create the folder {str(folder)!r} for the database: {err}") from err
             if Path(database).is_dir():
                 raise StoreError(f"{database!r} is a folder, not a database file")
+            orphans = DatabaseFiles(os.path.expanduser(database)).orphans()
+            if orphans:
+                raise StoreError(
+                    f"the database file {database!r} is missing, but its {' and '.join(orphans)} are "
+                    "there: it was deleted. Put it back (from a backup); to begin a new, empty database "
+                    "there instead, remove those files first"
+                )
     try:
         engine = create_engine(parsed, **engine_kwargs)
     except (exc.ArgumentError, exc.NoSuchModuleError) as err:
         raise StoreError(f"cannot use database URL {_describe(parsed)!r}: {err}") from err
+    db = Database(engine)
     if engine.dialect.name == "sqlite":
-        _install_sqlite_listeners(engine)
-    return Database(engine)
+        _install_sqlite_listeners(engine, db.files)
+    return db

@@ -13,7 +13,7 @@ from contextlib import AbstractAsyncContextManager, asynccontextmanager
 import anyio.to_thread
 from fastapi import FastAPI
 
-from app.accounts import AccountService
+from app.accounts import AccountService, PasswordWork
 from app.config import Settings
 from app.learner import configure_torch
 from app.live.broker import Broker
@@ -68,7 +68,11 @@ def _start(settings: Settings, clock: Clock | None) -> Services:
         policies=policies,
     )
     accounts = AccountService(
-        store, now=clock.now, session_ttl_s=settings.session_ttl_s, link_ttl_s=settings.sign_in_link_ttl_s
+        store,
+        now=clock.now,
+        session_ttl_s=settings.session_ttl_s,
+        link_ttl_s=settings.sign_in_link_ttl_s,
+        work=PasswordWork(workers=settings.password_workers, queue=settings.password_queue),
     )
     secret = accounts.first_run_link()
     if secret is not None:
@@ -87,6 +91,7 @@ def _start(settings: Settings, clock: Clock | None) -> Services:
 
 def _stop(services: Services) -> None:
     services.live.stop()
+    services.accounts.close()
     services.store.close()
 
 

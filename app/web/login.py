@@ -3,20 +3,25 @@
 The sign-in cookie is the only credential a browser holds: ``HttpOnly`` (scripts cannot read it),
 ``SameSite=Lax`` (other sites' forms and scripts do not carry it), ``Secure`` over HTTPS; the
 server keeps only its SHA-256, with an expiry, so signing out or an expiry ends it for good.
+
+A password is checked on the accounts' own password workers (``app/accounts/work.py``): the
+routes await it without holding a thread, so a flood of sign-ins never stalls anyone else.
 """
 
 from __future__ import annotations
 
+import asyncio
 from typing import Any
 
 from fastapi import APIRouter, Depends, Request, status
 from fastapi.concurrency import run_in_threadpool
 from fastapi.responses import HTMLResponse, RedirectResponse, Response
+from fastapi.templating import Jinja2Templates
 
-from app.accounts import BadCredentials, SignIn, Throttled
+from app.accounts import AccountService, BadCredentials, SignIn, Throttled
 from app.domain import Permission
 from app.store import AccountError
-from app.web.auth import COOKIE, Forbidden, UserDep, allow, page_user, same_origin
+from app.web.auth import COOKIE, Forbidden, Principal, UserDep, allow, page_user, same_origin
 from app.web.deps import AccountsDep, SettingsDep, TemplatesDep
 
 #: Public: the sign-in page and the first run's link.
@@ -35,6 +40,17 @@ def safe_next(value: object) -> str:
 async def _form(request: Request) -> dict[str, str]:
     raw = await request.form()
     return {k: v for k, v in raw.items() if isinstance(v, str)}
+
+
+def client_address(request: Request) -> str:
+    """The address the sign-in limits count: the peer's, or a trusted proxy's ``X-Forwarded-For``
+    (uvicorn puts it in the scope only for ``SPARC_TRUSTED_PROXIES``)."""
+    return request.client.host if request.client else "unknown"
+
+
+def _throttled(response: Response, exc: Throttled) -> Response:
+    response.headers["Retry-After"] = str(exc.retry_after_s)
+    return response
 
 
 def _signed_in(request: Request, settings: Any, signed: SignIn, to: str) -> Response:
@@ -66,15 +82,13 @@ async def login(
     to = safe_next(form.get("next"))
     if not same_origin(request):  # login CSRF: another site signing a browser in as someone else
         raise Forbidden("cross-site sign-in refused")
-    client = request.client.host if request.client else "unknown"
     username, password = form.get("username", ""), form.get("password", "")
     try:
-        signed = await run_in_threadpool(accounts.sign_in, username, password, client=client)
+        begun = accounts.begin_sign_in(username, password, client=client_address(request))
+        signed = await asyncio.wrap_future(begun)
     except Throttled as exc:
         ctx = {"next": to, "username": username[:64], "error": str(exc)}
-        response = templates.TemplateResponse(request, "login.html", ctx, status_code=429)
-        response.headers["Retry-After"] = str(exc.retry_after_s)
-        return response
+        return _throttled(templates.TemplateResponse(request, "login.html", ctx, status_code=429), exc)
     except BadCredentials as exc:
         ctx = {"next": to, "username": username[:64], "error": str(exc)}
         return templates.TemplateResponse(request, "login.html", ctx, status_code=401)
@@ -102,10 +116,28 @@ def sign_in_once(
     return _signed_in(request, settings, signed, "/account/password?first=1")
 
 
+def _password_page(
+    request: Request,
+    templates: Jinja2Templates,
+    principal: Principal,
+    *,
+    first: bool = False,
+    error: str | None = None,
+) -> Response:
+    ctx = {
+        "username": principal.user.username,
+        "first_run": first,
+        "has_password": principal.user.password_hash is not None,
+        "error": error,
+    }
+    return templates.TemplateResponse(
+        request, "password.html", ctx, status_code=200 if error is None else 422
+    )
+
+
 @account.get("/account/password", response_class=HTMLResponse)
 def password_page(request: Request, principal: UserDep, templates: TemplatesDep, first: str = "") -> Response:
-    ctx = {"username": principal.user.username, "first_run": bool(first), "error": None}
-    return templates.TemplateResponse(request, "password.html", ctx)
+    return _password_page(request, templates, principal, first=bool(first))
 
 
 @account.post("/account/password", response_class=HTMLResponse)
@@ -116,17 +148,28 @@ async def set_password(
     settings: SettingsDep,
     templates: TemplatesDep,
 ) -> Response:
+    """Change one's own password: from a signed-in browser, with the current one (a token cannot)."""
+    if principal.via != "cookie":
+        raise Forbidden(
+            "a password is changed from a signed-in browser, with the current one, not with a token; "
+            "an admin sets one with `sparc users password NAME --password-stdin`"
+        )
     form = await _form(request)
     password = form.get("password", "")
-    error = "the two passwords differ" if password != form.get("again", "") else None
-    if error is None:
-        try:
-            await run_in_threadpool(accounts.set_password, principal.user.username, password)
-        except AccountError as exc:
-            error = str(exc)
-    if error is not None:
-        ctx = {"username": principal.user.username, "first_run": False, "error": error}
-        return templates.TemplateResponse(request, "password.html", ctx, status_code=422)
-    # Setting a password signs every browser of the user out; this one signs in again with it.
-    signed = await run_in_threadpool(accounts.sign_in, principal.user.username, password, client="password")
+    if password != form.get("again", ""):
+        return _password_page(request, templates, principal, error="the two passwords differ")
+    try:
+        signed = await _change(accounts, principal.user.username, form, password, client_address(request))
+    except Throttled as exc:
+        return _throttled(_password_page(request, templates, principal, error=str(exc)), exc)
+    except AccountError as exc:
+        return _password_page(request, templates, principal, error=str(exc))
+    # Every other browser of the user is signed out; this one goes on with a new session.
     return _signed_in(request, settings, signed, "/")
+
+
+async def _change(
+    accounts: AccountService, username: str, form: dict[str, str], new: str, client: str
+) -> SignIn:
+    begun = accounts.begin_password_change(username, form.get("current") or None, new, client=client)
+    return await asyncio.wrap_future(begun)

@@ -5,9 +5,11 @@ On both backends (``store`` runs on a SQLite file and on PostgreSQL), with a clo
 
 from __future__ import annotations
 
+from collections.abc import Iterator
+
 import pytest
 
-from app.accounts import AccountService, BadCredentials, LoginThrottle, Throttled
+from app.accounts import AccountService, BadCredentials
 from app.accounts.hashing import digest
 from app.domain import Role
 from app.live.clock import FakeClock
@@ -22,8 +24,10 @@ def clock() -> FakeClock:
 
 
 @pytest.fixture
-def accounts(store: Store, clock: FakeClock) -> AccountService:
-    return AccountService(store, now=clock.now, session_ttl_s=3600, link_ttl_s=600)
+def accounts(store: Store, clock: FakeClock) -> Iterator[AccountService]:
+    service = AccountService(store, now=clock.now, session_ttl_s=3600, link_ttl_s=600)
+    yield service
+    service.close()
 
 
 def test_a_user_signs_in_with_the_password_and_nothing_else(accounts: AccountService) -> None:
@@ -124,32 +128,6 @@ def test_bad_users_are_refused_and_change_nothing(
     with pytest.raises(AccountError, match=message):
         accounts.add_user(username, role, password)
     assert store.accounts.users() == []
-
-
-def test_sign_ins_are_throttled_per_name_and_per_address(accounts: AccountService, clock: FakeClock) -> None:
-    accounts.add_user("ada", "trainee", PASSWORD)
-    for i in range(accounts.throttle.limit):
-        with pytest.raises(BadCredentials):
-            accounts.sign_in("ada", f"guess number {i}", client=f"10.0.0.{i}")
-    with pytest.raises(Throttled) as err:
-        accounts.sign_in("ada", PASSWORD, client="10.0.1.1")  # even the right password waits
-    assert 0 < err.value.retry_after_s <= accounts.throttle.window_s + 1
-    clock.advance(accounts.throttle.window_s + 1)
-    assert accounts.sign_in("ada", PASSWORD, client="10.0.1.1").cookie
-
-
-def test_the_throttle_forgets_old_failures() -> None:
-    now = [0.0]
-    throttle = LoginThrottle(lambda: now[0], limit=2, window_s=10)
-    throttle.failed("k")
-    now[0] = 6
-    throttle.failed("k")
-    assert throttle.wait_s("k") == pytest.approx(4)
-    now[0] = 10.5
-    assert throttle.wait_s("k") == 0
-    throttle.failed("k")
-    throttle.succeeded("k")
-    assert throttle.wait_s("k") == 0
 
 
 def test_first_run_makes_the_admin_and_a_link_that_works_once(

@@ -66,6 +66,8 @@ def test_add_list_remove_and_tokens(tmp_path: Path, capsys: pytest.CaptureFixtur
         (["users", "remove", "nobody"], "", "no user named 'nobody'"),
         (["tokens", "create", "nobody"], "", "no user named 'nobody'"),
         (["tokens", "revoke", "ffffffff"], "", "no token with id"),
+        (["users", "password", "nobody", "--password-stdin"], "a good long password\n", "no user named"),
+        (["users", "password", "nobody"], "", "never an argument"),
     ],
 )
 def test_bad_input_is_one_line_and_changes_nothing(
@@ -80,6 +82,30 @@ def test_bad_input_is_one_line_and_changes_nothing(
     try:
         assert store.accounts.users() == [] and store.accounts.tokens() == []
     finally:
+        store.close()
+
+
+def test_an_admin_sets_a_password_from_the_command_line(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], monkeypatch
+) -> None:
+    url = f"sqlite:///{tmp_path / 'sparc.db'}"
+    monkeypatch.setattr("sys.stdin", io.StringIO("a good long password\n"))
+    assert main(["users", "add", "ada", "--password-stdin", "--db", url]) == 0
+    store = _store(url)
+    try:
+        signed = AccountService(store, now=time.time).sign_in("ada", "a good long password", client="x")
+    finally:
+        store.close()
+    monkeypatch.setattr("sys.stdin", io.StringIO("forgotten, so reset\n"))
+    assert main(["users", "password", "Ada", "--password-stdin", "--db", url]) == 0
+    assert "password of ada set" in capsys.readouterr().out
+    store = _store(url)
+    accounts = AccountService(store, now=time.time)
+    try:
+        assert accounts.web_session(signed.cookie) is None  # her browsers are signed out
+        assert accounts.sign_in("ada", "forgotten, so reset", client="x").cookie
+    finally:
+        accounts.close()
         store.close()
 
 
