@@ -8,6 +8,7 @@ its one idea needs, and ``make lint`` prints the longest ones (``tests/sizes.py`
 from __future__ import annotations
 
 import ast
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -108,6 +109,21 @@ def test_only_the_web_layer_uses_the_web_framework() -> None:
             continue
         used = {i.split(".")[0] for i in imports(tree)} & set(WEB_PACKAGES)
         assert used == set(), f"{name} imports {used}"
+
+
+DOC = APP.parent / "docs" / "architecture.md"
+
+
+def test_the_architecture_page_names_every_module_and_only_modules_that_exist() -> None:
+    """Every ``app/<package>/<module>.py`` (``__init__.py`` aside) is named in docs/architecture.md,
+    and every ``app/….py`` the page names is a file: the page cannot fall behind the code."""
+    text = DOC.read_text()
+    named = set(re.findall(r"\bapp/(?:[a-z_]+/)*[a-z_]+\.py\b", text))
+    ours = {p.relative_to(APP.parent).as_posix() for p in APP.glob("*/*.py") if p.name != "__init__.py"}
+    assert sorted(ours - named) == [], "modules docs/architecture.md does not name"
+    assert sorted(p for p in named if not (APP.parent / p).is_file()) == [], (
+        "modules docs/architecture.md names that do not exist"
+    )
 
 
 def test_the_size_report_names_the_longest_files_and_functions() -> None:
