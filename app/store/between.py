@@ -16,7 +16,7 @@ server never leaves the others waiting. A process that is *stopped* in the middl
 (SIGSTOP, a debugger, a paused VM) holds the others' writes until it goes on or dies, as SQLite's
 own lock would, but without the busy handler's error after ``BUSY_TIMEOUT_MS``: a bounded wait
 (trying without blocking, sleeping in between) cost the two-process closed loop a quarter of its
-``sparc`` rate, so the wait blocks (``docs/scaling.md``, section 3).
+``sparc`` rate, so the wait blocks (``docs/lab/2026-12-scaling-history.md``, section 3).
 """
 
 from __future__ import annotations

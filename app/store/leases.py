@@ -1,4 +1,4 @@
-"""Leases: which server process drives a live session, until when (``docs/scaling.md``, section 3).
+"""Leases: which server process drives a live session, until when (``docs/scaling.md``).
 
 A lease row names its owner (a server process's id) and an expiry. A process *acquires* a
 session's lease when there is none, when it is its own, or when the owner's has expired (the owner

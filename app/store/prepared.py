@@ -3,7 +3,8 @@
 Every live decision writes one step row and moves its session's counters on (``append_step``).
 SQLAlchemy's ``Connection.execute`` of a cached Core statement still costs about 70 µs here for the
 step's 31-column insert, against about 30 µs for the same statement on the driver's own cursor
-(``docs/scaling.md``, "The decision's own CPU"): it builds an execution context, looks up the
+(``docs/lab/2026-12-scaling-history.md``, "The decision's own CPU"): it builds an execution
+context, looks up the
 compiled form, processes each parameter and wraps the cursor's result. :class:`Prepared` does
 only what that path does for these statements: the SQL that SQLAlchemy compiles for the
 connection's dialect (so SQLite and PostgreSQL each get their own), each parameter through its

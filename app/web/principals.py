@@ -2,7 +2,8 @@
 
 A scripted supervisor sends the same bearer token with every request. Checking it is a SHA-256 and
 an indexed read in a worker thread (``docs/security.md``), which was one of the two thread hops and
-an eighth of the server's CPU per decision at load (``docs/scaling.md``, section 2). A token found
+an eighth of the server's CPU per decision at load (``docs/lab/2026-12-scaling-history.md``,
+section 2). A token found
 valid is kept here for :data:`TOKEN_TTL_S` seconds; a request with a kept token is checked on the
 event loop, without the read and without the hop.
 
