@@ -119,7 +119,7 @@ def test_the_architecture_page_names_every_module_and_only_modules_that_exist() 
     and every ``app/….py`` the page names is a file: the page cannot fall behind the code."""
     text = DOC.read_text()
     named = set(re.findall(r"\bapp/(?:[a-z_]+/)*[a-z_]+\.py\b", text))
-    ours = {p.relative_to(APP.parent).as_posix() for p in APP.glob("*/*.py") if p.name != "__init__.py"}
+    ours = {p.relative_to(APP.parent).as_posix() for p in APP.glob("*/**/*.py") if p.name != "__init__.py"}
     assert sorted(ours - named) == [], "modules docs/architecture.md does not name"
     assert sorted(p for p in named if not (APP.parent / p).is_file()) == [], (
         "modules docs/architecture.md names that do not exist"
