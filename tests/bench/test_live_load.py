@@ -9,6 +9,7 @@ import pytest
 from bench.live_load import (
     CLOSED_TARGETS,
     FULL,
+    HUMAN_PACE,
     PACED_TARGETS,
     QUICK,
     Result,
@@ -88,11 +89,10 @@ def test_every_target_names_a_load_of_the_full_run() -> None:
 
 
 def test_the_targets_judge_each_bound_and_leave_out_loads_that_did_not_run() -> None:
+    human = HUMAN_PACE.name
     results = [
-        _result("sparc 50 × 4/s, 1 client process", p99=19.9, sse_p99=30.5),
-        _result("sparc 50 × 4/s, 4 client processes", p99=12.0, errors=1),
-        _result("closed loop, 4 clients, random", sse_p99=None, rate=999.0),
-        _result("closed loop, 4 clients, sparc", sse_p99=None, rate=600.0),
+        _result(human, p99=49.9, sse_p99=100.5),
+        _result("closed loop, 4 clients, sparc", sse_p99=None, rate=299.0),
     ]
     rows = {
         line.split(" | ")[0].lstrip("| "): line.rsplit(" | ", 1)[1].rstrip(" |")
@@ -100,12 +100,12 @@ def test_the_targets_judge_each_bound_and_leave_out_loads_that_did_not_run() -> 
         if line.startswith("| ") and "target" not in line
     }
     assert rows == {
-        "sparc 50 × 4/s, 1 client process: p99 ≤ 20 ms, no errors": "met",
-        "sparc 50 × 4/s, 1 client process: SSE p99 ≤ 30 ms": "**missed**",
-        "sparc 50 × 4/s, 4 client processes: p99 ≤ 20 ms, no errors": "**missed**",  # one error
-        "sparc 50 × 4/s, 4 client processes: SSE p99 ≤ 30 ms": "met",
-        "closed loop, 4 clients, random: ≥ 1,000 decisions/s, no errors": "**missed**",
-        "closed loop, 4 clients, sparc: ≥ 600 decisions/s, no errors": "met",
-    }  # 200 × 1/s did not run: no row for it
-    assert "999/s, 0 errors" in targets(results)
+        f"{human}: p99 ≤ 50 ms, no errors": "met",
+        f"{human}: SSE p99 ≤ 100 ms": "**missed**",
+        "closed loop, 4 clients, sparc: ≥ 300 decisions/s, no errors": "**missed**",
+    }
+    assert "299/s, 0 errors" in targets(results)
+    one_error = targets([_result(human, p99=10.0, sse_p99=10.0, errors=1)])
+    assert "10.0 ms, 1 errors | **missed**" in one_error  # an error misses the target however fast
+    assert targets([_result("closed loop, 4 clients, random", sse_p99=None, rate=10.0)]) == ""  # no target
     assert targets([_result("sparc 5 × 4/s")]) == ""  # a quick run's loads have no targets
