@@ -118,7 +118,9 @@ def _skeleton() -> str:
 
 
 Ran = dict[str, tuple[str, str, float, float, float | None, float | None, float | None]]
-"""Per part: when it started (UTC), the commit it measured, the load average before and after, the
+"""Per part: when it started (UTC), the commit it measured (printed while it runs, not written to
+the report: a reference page carries no commit hashes; rows of older reports read back with it),
+the load average before and after, the
 host probe (``bench.common.host_probe_ms``) before and after, and the share of the machine's CPU
 time stolen by the hypervisor while it ran (``bench.common.stolen_percent``); ``None`` in rows
 from before each existed."""
@@ -133,16 +135,15 @@ def _machine_section(ran: Ran) -> str:
             (
                 "part",
                 "measured (UTC)",
-                "commit",
                 "load average before → after (1 min)",
                 "host probe before → after",
                 "CPU stolen by the host",
             ),
             [
-                (name, when, f"`{c}`", f"{a:.2f} → {b:.2f}", _probe(p, q), _stolen(st))
-                for name, (when, c, a, b, p, q, st) in ran.items()
+                (name, when, f"{a:.2f} → {b:.2f}", _probe(p, q), _stolen(st))
+                for name, (when, _commit, a, b, p, q, st) in ran.items()
             ],
-            "llllll",
+            "lllll",
         )
     return text
 
@@ -233,6 +234,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         load_before, probe_before = os.getloadavg()[0], host_probe_ms()
         when = datetime.now(UTC).strftime("%Y-%m-%d %H:%M")
         commit = git_commit()
+        print(f"bench: {name} measures commit {commit}", file=sys.stderr, flush=True)
         started, ticks = time.perf_counter(), cpu_ticks()
         try:
             body = _runner(name)(ctx)
@@ -266,13 +268,20 @@ def _previous_runs(existing: str | None) -> Ran:
     if not existing:
         return found
     row = (
-        r"^\| (\w+) \| ([\d-]+ [\d:]+) \| `([^`]*)` \| ([\d.]+) → ([\d.]+) \|"
+        r"^\| (\w+) \| ([\d-]+ [\d:]+) \|(?: `([^`]*)` \|)? ([\d.]+) → ([\d.]+) \|"
         r"(?: (?:–|(\d+) → (\d+) ms) \|)?(?: (?:–|([\d.]+) %) \|)?$"
     )
     for m in re.finditer(row, existing, re.M):
         probe = (None, None) if m.group(6) is None else (float(m.group(6)), float(m.group(7)))
         stolen = None if m.group(8) is None else float(m.group(8))
-        found[m.group(1)] = (m.group(2), m.group(3), float(m.group(4)), float(m.group(5)), *probe, stolen)
+        found[m.group(1)] = (
+            m.group(2),
+            m.group(3) or "",
+            float(m.group(4)),
+            float(m.group(5)),
+            *probe,
+            stolen,
+        )
     return found
 
 

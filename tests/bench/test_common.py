@@ -58,9 +58,12 @@ def test_the_runs_table_keeps_earlier_rows_with_and_without_a_host_probe() -> No
         "storage": ("2026-12-23 19:12", "6e6a440", 1.42, 1.59, 21.0, 36.0, 12.8),
     }
     section = _machine_section(runs)
-    assert "| live | 2026-12-13 08:03 | `fee716c` | 0.32 → 1.35 | – | – |" in section
-    assert f"{probed} – |" in section and new in section
-    assert _previous_runs(section) == runs
+    assert "`" not in section  # no commit hashes in the report
+    assert "| live | 2026-12-13 08:03 | 0.32 → 1.35 | – | – |" in section
+    assert "| load | 2026-12-23 14:22 | 1.00 → 1.90 | 72 → 80 ms | – |" in section
+    assert "| storage | 2026-12-23 19:12 | 1.42 → 1.59 | 21 → 36 ms | 12.8 % |" in section
+    without_commits = {name: (row[0], "", *row[2:]) for name, row in runs.items()}
+    assert _previous_runs(section) == without_commits
     probe = host_probe_ms()
     assert 0 < probe < 60_000
     before = cpu_ticks()
