@@ -18,6 +18,7 @@ import typer
 from app.cli.db import DbOption, open_store
 from app.cli.errors import fail
 from app.cli.users import add_group
+from app.studies.design import MAX_PARTICIPANTS
 
 if TYPE_CHECKING:
     from app.studies.design import StudyDesign
@@ -28,12 +29,9 @@ StudyFile = Annotated[Path, typer.Argument(help="the study file (TOML; docs/stud
 
 def _design(path: Path) -> StudyDesign:
     from app.studies.design import StudyError, load
-    from app.studies.service import spec_of
 
     try:
-        design = load(path)
-        for c in design.conditions:
-            spec_of(c, c.name)
+        design = load(path)  # every condition's session settings are checked by its spec
     except StudyError as exc:
         raise fail(str(exc)) from None
     return design
@@ -92,7 +90,8 @@ def _write(results: StudyResults, out: Path) -> None:
 def simulate(
     study: StudyFile,
     participants: Annotated[
-        int | None, typer.Option(help="virtual participants (default: the study file's)", min=2, max=500)
+        int | None,
+        typer.Option(help="virtual participants (default: the study file's)", min=2, max=MAX_PARTICIPANTS),
     ] = None,
     seed: Annotated[int, typer.Option(help="seeds the participants' skills and sessions", min=0)] = 0,
     power: Annotated[

@@ -1,16 +1,22 @@
-"""A session's settings: ``SessionSpec``, the value every layer passes along, checked here with
-nothing but the vocabulary; and the attention guard's settings it carries."""
+"""A session's settings: ``SessionSpec``, the value every layer passes along, and the attention
+guard's settings it carries.
+
+This is the one declaration of each setting: its type and bound (``app.domain.bounds``), its
+default and its description (the docstring under it). :meth:`SessionSpec.validate` checks them
+with pydantic; the JSON API's request and response models, the new-session form, the study file's
+conditions and the database's columns are derived from these fields, not written again.
+"""
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field, fields
-from typing import Any
+from functools import cache
+from typing import Annotated, Any
 
+from pydantic import ConfigDict, Field, Strict, TypeAdapter, ValidationError
+
+from app.domain.bounds import WHOLE, Flag, Name, PaperChild, Seconds, Share, first_problem
 from app.domain.vocabulary import (
-    COUNTDOWN_MAX_S,
-    COUNTDOWN_MIN_S,
-    NAME_MAX,
     PAPER_CHILDREN,
     SCALED_MAX_S,
     SCALED_MIN_S,
@@ -23,6 +29,12 @@ from app.domain.vocabulary import (
     Vocabulary,
 )
 
+# Every field is checked each time (``revalidate_instances``); its docstring is its description.
+_CHECKED = ConfigDict(revalidate_instances="always", use_attribute_docstrings=True)
+
+#: A count of the attention guard's (0 turns its rule off).
+Count = Annotated[int, Strict(), Field(ge=0, le=1000), WHOLE]
+
 
 class InvalidSpec(ValueError):
     """A session's settings are out of range or unknown; the message names the first bad one."""
@@ -30,35 +42,29 @@ class InvalidSpec(ValueError):
 
 @dataclass(frozen=True, slots=True)
 class GuardSettings:
-    """What the attention guard watches and when it acts; 0 (or ``None``) turns a rule off."""
+    """The attention guard's settings (``docs/supervision.md``): what it watches and when it
+    acts; 0 (or null) turns a rule off."""
 
-    window: int = 20
+    __pydantic_config__ = ConfigDict(**_CHECKED, extra="forbid")
+
+    window: Annotated[int, Strict(), Field(ge=1, le=1000), WHOLE] = 20
     """Decided proposals in the rolling figures."""
-    pause_after_timeouts: int = 10
+    pause_after_timeouts: Count = 10
     """After this many time-outs in a row the session pauses itself (0: never)."""
-    rubber_stamp_ms: float = 300.0
-    """An accept faster than this is a rubber stamp (a fixation to read a word, ~250 ms, plus a
-    key press; ``docs/supervision.md`` cites the sources)."""
-    rubber_stamp_streak: int = 5
+    rubber_stamp_ms: Annotated[float, Strict(), Field(ge=0.0, le=10_000.0, allow_inf_nan=False)] = 300.0
+    """An accept faster than this (ms) is a rubber stamp (a fixation to read a word, ~250 ms,
+    plus a key press; ``docs/supervision.md`` cites the sources)."""
+    rubber_stamp_streak: Count = 5
     """After this many rubber stamps in a row the supervisor gets a notice (0: never)."""
-    ask_above_refusal: float | None = None
+    ask_above_refusal: Share | None = None
     """When the refusal rate of a full window reaches this, proposals require confirmation
-    (``None``: never; off by default, see ``docs/supervision.md``)."""
-
-    def __post_init__(self) -> None:
-        for name in ("window", "pause_after_timeouts", "rubber_stamp_streak"):
-            value, low = getattr(self, name), int(name == "window")
-            if isinstance(value, bool) or not isinstance(value, int) or not low <= value <= 1000:
-                raise InvalidSpec(f"guard.{name} must be an integer in [{low}, 1000], got {value!r}")
-        if not _number(self.rubber_stamp_ms, 0.0, 10_000.0):
-            raise InvalidSpec(f"guard.rubber_stamp_ms must be in [0, 10000] ms, got {self.rubber_stamp_ms!r}")
-        ask = self.ask_above_refusal
-        if ask is not None and not _number(ask, 0.0, 1.0):
-            raise InvalidSpec(f"guard.ask_above_refusal must be a number in [0, 1] or None, got {ask!r}")
+    (null: never; off by default, see ``docs/supervision.md``)."""
 
     @classmethod
     def of(cls, value: object) -> GuardSettings:
-        """From itself, ``None`` (the defaults) or a dict of overrides; names the unknown keys."""
+        """From itself, ``None`` (the defaults) or a dict of overrides; names the unknown keys.
+
+        The values are checked with the rest of the spec (:meth:`SessionSpec.validate`)."""
         if value is None or isinstance(value, cls):
             return value or cls()
         if not isinstance(value, dict):
@@ -82,52 +88,61 @@ class SessionSpec:
     so a spec that exists is complete; :meth:`validate` checks the ranges.
     """
 
-    name: str
+    __pydantic_config__ = _CHECKED
+
+    name: Name
+    """The session's name, as people see it."""
     profile: ProfileName = ProfileName.HIGH
     """The paper's children (``high``, ``asymmetric``, ``low``) or ``custom``."""
-    motivation_threshold: float | None = None
-    """The child's thresholds; ``None`` takes the named profile's."""
-    engagement_threshold: float | None = None
+    motivation_threshold: Share | None = None
+    """The motivation a proposition needs; ``None`` takes the named profile's."""
+    engagement_threshold: Share | None = None
+    """The engagement a proposition needs; ``None`` takes the named profile's."""
     learner: LearnerName = LearnerName.SPARC
+    """Who proposes: ``sparc``, ``paper`` (the paper's learner) or ``random`` (``docs/learners.md``)."""
     learner_config: dict[str, Any] = field(default_factory=dict)
     """Overrides of the learner's config dataclass (JSON values)."""
-    seed: int = 0
+    seed: Annotated[int, Strict(), Field(ge=0, lt=SEED_LIMIT), WHOLE] = 0
     """Seeds the child's reset and the learner."""
-    countdown_s: float | None = 3.0
-    """The supervisor's window per proposal; ``None``: wait for an explicit decision."""
+    countdown_s: Seconds | None = 3.0
+    """The supervisor's window per proposal (s); null: wait for an explicit decision."""
     condition: Condition = Condition.SUPERVISED
+    """``supervised``: the supervisor accepts or overrides; ``wizard`` (Wizard-of-Oz): nothing is
+    proposed, the supervisor names every action and the learner watches (``docs/studies.md``)."""
     supervisor_kind: SupervisorKind = SupervisorKind.PERSON
-    pretrained: str | None = None
-    """Where the model the learner started from came from (``sparc retrain``); ``None``: scratch."""
+    """Who decides, recorded with the session: a ``person``, a ``script`` or an ``api`` client."""
+    pretrained: Annotated[str, Field(min_length=1)] | None = None
+    """Where the model the learner started from came from (``sparc retrain``); null: scratch."""
     countdown_policy: CountdownPolicy = CountdownPolicy.FIXED
-    """``fixed``: every window is ``countdown_s``; ``scaled``: it grows as the confidence falls."""
-    countdown_min_s: float = SCALED_MIN_S
-    """The scaled policy's window for a proposal of confidence 1."""
-    countdown_max_s: float = SCALED_MAX_S
-    """The scaled policy's window for a proposal of confidence 0."""
-    confirm_below: float = 0.0
-    """Below this confidence a proposal waits for an explicit decision, with either policy (0: never)."""
+    """``fixed``: every window is ``countdown_s``; ``scaled``: it grows as the learner's confidence
+    falls (``docs/supervision.md``)."""
+    countdown_min_s: Seconds = SCALED_MIN_S
+    """The scaled policy's window for a proposal of confidence 1 (at most ``countdown_max_s``)."""
+    countdown_max_s: Seconds = SCALED_MAX_S
+    """The scaled policy's window for a proposal of confidence 0 (at least ``countdown_min_s``)."""
+    confirm_below: Share = 0.0
+    """Below this confidence a proposal waits for an explicit accept or override, with either
+    policy (0: never)."""
     guard: GuardSettings = field(default_factory=GuardSettings)
     """The attention guard's settings (a dict of overrides is accepted)."""
-    coach: bool = False
+    coach: Flag = False
     """Coach mode: after each step the live page says what the expert (the simulated child's own
     rule) would have done and why (``docs/coaching.md``); off, it shows nothing of the expert."""
-    change_at: int | None = None
-    """From this step on (0-based) the simulated child is ``change_to``; ``None``: it never changes."""
-    change_to: ProfileName | None = None
+    change_at: Annotated[int, Strict(), Field(ge=1, lt=SEED_LIMIT), WHOLE] | None = None
+    """From this step on (0-based) the simulated child is ``change_to`` (``docs/child-model.md``);
+    null: it never changes. Give both or neither."""
+    change_to: PaperChild | None = None
     """The paper's child the simulated child becomes at ``change_at``."""
 
     def __post_init__(self) -> None:
-        if self.change_to is not None:
-            try:
-                object.__setattr__(self, "change_to", ProfileName.parse(self.change_to))
-            except ValueError as exc:
-                raise InvalidSpec(f"change_to: {exc}") from None
         for name, vocabulary in _VOCABULARIES.items():
+            value = getattr(self, name)
+            if value is None and name == "change_to":
+                continue
             try:
-                object.__setattr__(self, name, vocabulary.parse(getattr(self, name)))
+                object.__setattr__(self, name, vocabulary.parse(value))
             except ValueError as exc:
-                raise InvalidSpec(str(exc)) from None
+                raise InvalidSpec(f"change_to: {exc}" if name == "change_to" else str(exc)) from None
         object.__setattr__(self, "guard", GuardSettings.of(self.guard))
         named = PAPER_CHILDREN.get(self.profile)
         if named is not None:
@@ -142,58 +157,29 @@ class SessionSpec:
         assert self.motivation_threshold is not None and self.engagement_threshold is not None
         return (float(self.motivation_threshold), float(self.engagement_threshold))
 
-    def validate(self) -> SessionSpec:
-        """Raise :class:`InvalidSpec` naming the first bad setting; returns the spec."""
-        if not isinstance(self.name, str) or not 0 < len(self.name.strip()) <= NAME_MAX:
-            raise InvalidSpec(f"name must be 1 to {NAME_MAX} characters, got {self.name!r}")
-        for name in ("motivation_threshold", "engagement_threshold"):
-            if not _number(getattr(self, name), 0.0, 1.0):
-                raise InvalidSpec(f"{name} must be a number in [0, 1], got {getattr(self, name)!r}")
-        if not isinstance(self.learner_config, dict):
-            raise InvalidSpec(f"learner_config must be a dict, got {type(self.learner_config).__name__}")
-        if isinstance(self.seed, bool) or not isinstance(self.seed, int) or not 0 <= self.seed < SEED_LIMIT:
-            raise InvalidSpec(f"seed must be an integer in [0, 2^63), got {self.seed!r}")
-        if self.countdown_s is not None and not _number(self.countdown_s, COUNTDOWN_MIN_S, COUNTDOWN_MAX_S):
-            raise InvalidSpec(
-                f"countdown_s must be a number of seconds in [{COUNTDOWN_MIN_S}, {COUNTDOWN_MAX_S}] "
-                f"or None, got {self.countdown_s!r}"
-            )
-        if self.pretrained is not None and not (isinstance(self.pretrained, str) and self.pretrained):
-            raise InvalidSpec(f"pretrained must be a non-empty text or None, got {self.pretrained!r}")
-        self._validate_policy()
-        if not isinstance(self.coach, bool):
-            raise InvalidSpec(f"coach must be true or false, got {self.coach!r}")
-        self._validate_change()
-        return self
-
-    def _validate_change(self) -> None:
-        if (self.change_at is None) != (self.change_to is None):
-            raise InvalidSpec("change_at and change_to go together: give both or neither")
-        at = self.change_at
-        if at is not None and (isinstance(at, bool) or not isinstance(at, int) or not 1 <= at <= SEED_LIMIT):
-            raise InvalidSpec(f"change_at must be a positive integer step, got {at!r}")
-        if self.change_to is ProfileName.CUSTOM:
-            raise InvalidSpec("change_to must be one of the paper's children: high, asymmetric, low")
-
     @property
     def change_thresholds(self) -> tuple[float, float] | None:
         """(motivation, engagement) thresholds of the child after ``change_at`` (``None``: no change)."""
         return None if self.change_to is None else PAPER_CHILDREN[self.change_to]
 
-    def _validate_policy(self) -> None:
-        for name in ("countdown_min_s", "countdown_max_s"):
-            if not _number(getattr(self, name), COUNTDOWN_MIN_S, COUNTDOWN_MAX_S):
-                raise InvalidSpec(
-                    f"{name} must be a number of seconds in [{COUNTDOWN_MIN_S}, {COUNTDOWN_MAX_S}], "
-                    f"got {getattr(self, name)!r}"
-                )
+    def validate(self) -> SessionSpec:
+        """The spec, checked: :class:`InvalidSpec` names the first bad setting (a whole number
+        given as ``7.0`` comes back as ``7``)."""
+        try:
+            checked = _adapter().validate_python(self)
+        except ValidationError as exc:
+            raise InvalidSpec(first_problem(exc)) from None
+        for name in ("motivation_threshold", "engagement_threshold"):
+            if getattr(self, name) is None:
+                raise InvalidSpec(f"{name} must be a number in [0, 1] for a custom child, got None")
         if self.countdown_min_s > self.countdown_max_s:
             raise InvalidSpec(
                 f"countdown_min_s ({self.countdown_min_s}) must not be more than countdown_max_s "
                 f"({self.countdown_max_s})"
             )
-        if not _number(self.confirm_below, 0.0, 1.0):
-            raise InvalidSpec(f"confirm_below must be a number in [0, 1], got {self.confirm_below!r}")
+        if (self.change_at is None) != (self.change_to is None):
+            raise InvalidSpec("change_at and change_to go together: give both or neither")
+        return checked
 
     def as_dict(self) -> dict[str, Any]:
         """The settings as plain JSON values (enums as their names)."""
@@ -212,13 +198,11 @@ _VOCABULARIES: dict[str, type[Vocabulary]] = {
     "condition": Condition,
     "supervisor_kind": SupervisorKind,
     "countdown_policy": CountdownPolicy,
+    "change_to": ProfileName,
 }
 
 
-def _number(value: object, low: float, high: float) -> bool:
-    return (
-        not isinstance(value, bool)
-        and isinstance(value, int | float)
-        and math.isfinite(value)
-        and low <= value <= high
-    )
+@cache
+def _adapter() -> TypeAdapter[SessionSpec]:
+    # Built on first use, not at import (nothing runs at import).
+    return TypeAdapter(SessionSpec)

@@ -226,9 +226,15 @@ SCALED_MIN_S = 2.0
 SCALED_MAX_S = 12.0
 #: Seeds are stored as 64-bit integers.
 SEED_LIMIT = 2**63
+#: A name people read (a session's, a study's, a condition's): at most this many characters.
 NAME_MAX = 200
+#: Why a person took back what the learner learnt from a step: at most this many characters.
+REASON_MAX = 500
 #: NASA-TLX's six subscales (Hart & Staveland 1988), each 0-100; raw TLX is their mean (Hart 2006).
 TLX_SCALES: tuple[str, ...] = ("mental", "physical", "temporal", "performance", "effort", "frustration")
+#: A subscale's answer is a whole number in [TLX_MIN, TLX_MAX].
+TLX_MIN = 0
+TLX_MAX = 100
 
 
 def sql_in(column: str, vocabulary: type[Vocabulary]) -> str:

@@ -34,8 +34,20 @@ SIMULATION_ONLY = "the expert is the simulated child's own rule; a real child ha
 
 
 def expert_action(state: Sequence[float], spec: SessionSpec) -> Action:
-    """What the expert (the child's own rule) would have done in ``state``."""
+    """What the expert (the child's own rule) would have done in ``state``: computed here only,
+    for the live layer to store with each step (``Store.append_step(expert=...)``) and for
+    everything that shows it."""
     return paper_rule(state, *spec.thresholds)
+
+
+def expert_actions(
+    spec: SessionSpec, states: Sequence[Sequence[float]], stored: Sequence[Action | None]
+) -> list[Action]:
+    """The expert's choice at each step: as stored (``Store.expert_actions``), or, for a step
+    stored without it (before coaching, or by a batch run), from its state."""
+    if len(stored) != len(states):
+        raise ValueError(f"{len(stored)} expert actions for {len(states)} steps")
+    return [expert_action(state, spec) if e is None else e for state, e in zip(states, stored, strict=True)]
 
 
 def quality(record: StepRecord, expert: Action) -> DecisionQuality:
@@ -73,15 +85,13 @@ class CoachedStep:
 
 
 def coach(
-    records: Sequence[StepRecord], spec: SessionSpec, experts: Sequence[Action] | None = None
+    records: Sequence[StepRecord], spec: SessionSpec, experts: Sequence[Action | None] | None = None
 ) -> list[CoachedStep]:
     """Every step of a log with the expert's choice (``experts``: as stored,
-    ``Store.expert_actions``; else derived) and the decision's quality."""
-    if experts is None:
-        experts = [expert_action(r.state, spec) for r in records]
-    elif len(experts) != len(records):
-        raise ValueError(f"{len(experts)} expert actions for {len(records)} steps")
-    return [CoachedStep(r, e, quality(r, e)) for r, e in zip(records, experts, strict=True)]
+    ``Store.expert_actions``; else, or where not stored, derived) and the decision's quality."""
+    states = [r.state for r in records]
+    chosen = expert_actions(spec, states, [None] * len(records) if experts is None else experts)
+    return [CoachedStep(r, e, quality(r, e)) for r, e in zip(records, chosen, strict=True)]
 
 
 def explain(step: CoachedStep, spec: SessionSpec) -> str:
@@ -155,7 +165,7 @@ def scorecard(
     *,
     expert: Sequence[StepRecord] = (),
     learner: Learner | None = None,
-    experts: Sequence[Action] | None = None,
+    experts: Sequence[Action | None] | None = None,
 ) -> Scorecard:
     """The scorecard of a session's log; ``expert`` is :func:`expert_run`'s log of the same
     child, ``learner`` the session's learner at the end, ``experts`` the stored expert's choices
@@ -204,7 +214,7 @@ def review_session(store: Store, session_id: str) -> SessionReview:
     (the expert's run of the same child and seed is rerun headless: the slow part)."""
     info = store.get_session(session_id)
     records = store.steps(session_id)
-    experts: list[Action] | None = store.expert_actions(session_id)[: len(records)]
+    experts: list[Action | None] | None = store.expert_actions(session_id)[: len(records)]
     if experts is not None and len(experts) < len(records):  # a step landed between the reads
         experts = None
     expert = expert_run(initial_interaction(store, info), info.spec, len(records)) if records else []

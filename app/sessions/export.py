@@ -25,8 +25,8 @@ import pyarrow as pa
 import pyarrow.csv as pacsv
 import pyarrow.parquet as pq
 
-from app.domain import ACTION_NAMES, Action
-from app.sessions.coaching import quality_of
+from app.domain import ACTION_NAMES, STATE_NAMES, Action, SessionSpec
+from app.sessions.coaching import expert_actions, quality_of
 from app.sessions.codebook import (
     COLUMN_NAMES,
     EXPORT_VERSION,
@@ -61,7 +61,7 @@ def export_table(store: Store, sessions: Sequence[SessionInfo]) -> pa.Table:
     names = [c.name for c in STEP_COLUMNS if not c.derived]
     for info in sessions:
         rows = store.step_columns(info.id, names)
-        rows = _with_expert(rows, names, store.expert_actions(info.id))
+        rows = _with_expert(rows, names, info.spec, store.expert_actions(info.id))
         for c in SESSION_COLUMNS:
             assert c.of is not None
             cols[c.name].extend([c.of(info)] * len(rows))
@@ -77,10 +77,12 @@ def export_table(store: Store, sessions: Sequence[SessionInfo]) -> pa.Table:
 
 
 def _with_expert(
-    rows: list[tuple[Any, ...]], names: list[str], experts: list[Action]
+    rows: list[tuple[Any, ...]], names: list[str], spec: SessionSpec, stored: list[Action | None]
 ) -> list[tuple[Any, ...]]:
     """The rows with the expert's choice (stored, or derived for old steps) and the quality."""
     at = {n: names.index(n) for n in ("proposed_action", "executed_action", "expert_action")}
+    state = [names.index(n) for n in STATE_NAMES]
+    experts = expert_actions(spec, [[row[i] for i in state] for row in rows], stored[: len(rows)])
     out = []
     for stored, expert in zip(rows, experts, strict=True):
         row = list(stored)

@@ -34,6 +34,8 @@ from sqlalchemy.orm import DeclarativeBase, Mapped, mapped_column
 
 from app.domain import (
     N_ACTIONS,
+    TLX_MAX,
+    TLX_MIN,
     TLX_SCALES,
     Condition,
     CountdownPolicy,
@@ -330,7 +332,9 @@ class QuestionnaireModel(Base):
     """The raw NASA-TLX after a study session: six subscales, 0–100 each."""
 
     __tablename__ = "questionnaires"
-    __table_args__ = tuple(CheckConstraint(f"{scale} BETWEEN 0 AND 100", name=scale) for scale in TLX_SCALES)
+    __table_args__ = tuple(
+        CheckConstraint(f"{scale} BETWEEN {TLX_MIN} AND {TLX_MAX}", name=scale) for scale in TLX_SCALES
+    )
 
     session_id: Mapped[str] = mapped_column(
         String(32), ForeignKey("study_sessions.session_id", ondelete="CASCADE"), primary_key=True

@@ -15,9 +15,7 @@ from app.store.rows import (
     GET_SESSION,
     STATE_COLUMNS,
     STEPS,
-    expert_of,
     record_of,
-    session_of,
     tallied_steps_of,
 )
 
@@ -42,21 +40,11 @@ class LogQueries:
                 raise SessionNotFound(session_id)
             return [tuple(row) for row in conn.execute(query)]
 
-    def expert_actions(self, session_id: str) -> list[Action]:
-        """The expert's choice at each of the session's steps, in step order (``docs/coaching.md``).
-
-        As stored; for a step stored before coaching (NULL) derived from its state and the
-        session's thresholds, the same rule the writer applies.
-        """
-        names = (*STATE_COLUMNS, "expert_action")
-        query = select(*(STEPS.c[n] for n in names)).where(STEPS.c.session_id == session_id)
-        with translate_errors("reading steps"), self.db.engine.connect() as conn:
-            row = conn.execute(GET_SESSION, {"sid": session_id}).mappings().first()
-            if row is None:
-                raise SessionNotFound(session_id)
-            spec = session_of(row).spec
-            rows = conn.execute(query.order_by(STEPS.c.step)).all()
-        return [Action(expert_of(spec, r[:3]) if r[3] is None else int(r[3])) for r in rows]
+    def expert_actions(self, session_id: str) -> list[Action | None]:
+        """The expert's choice at each of the session's steps, in step order, as stored
+        (``docs/coaching.md``); ``None`` where it is not known (a step stored before coaching, or
+        by a batch run that did not give it): ``app.sessions.coaching`` derives those."""
+        return [None if e is None else Action(e) for (e,) in self.step_columns(session_id, ["expert_action"])]
 
     def teaching_decisions(
         self, session_ids: Sequence[str], kinds: Sequence[DecisionKind]

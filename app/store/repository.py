@@ -18,7 +18,7 @@ from typing import Any
 from sqlalchemy import Select, func, insert, select, true, update
 from sqlalchemy.engine import Connection
 
-from app.domain import SessionSpec, Status
+from app.domain import Action, SessionSpec, Status
 from app.engine import StepRecord
 from app.store.accounts import Accounts
 from app.store.checkpoints import CheckpointStore
@@ -37,7 +37,6 @@ from app.store.rows import (
     SESSIONS,
     STEPS,
     aware,
-    expert_of,
     pending_params,
     plain,
     record_of,
@@ -161,7 +160,7 @@ class Store(LogQueries, CheckpointStore):
         owner: str | None = None,
     ) -> SessionInfo:
         """Store a new running session with no steps (``owner``: the username of who created it)."""
-        spec.validate()
+        spec = spec.validate()
         values = {
             "id": session_id or new_id(),
             **{name: plain(value) for name, value in spec.as_dict().items()},
@@ -184,6 +183,7 @@ class Store(LogQueries, CheckpointStore):
         session_id: str,
         record: StepRecord,
         *,
+        expert: Action | None = None,
         next_pending: PendingLike | None = None,
         known: SessionInfo | None = None,
     ) -> SessionInfo:
@@ -191,10 +191,12 @@ class Store(LogQueries, CheckpointStore):
 
         One transaction: the step row, ``step_count`` and ``interventions``, and the pending
         proposal (``next_pending``, which must be for the following step; ``None`` clears it).
-        ``known``: the session as the caller last had it from the store (the live layer's copy);
-        it is not read again, and the counters move only if the row is still at that step.
+        ``expert``: what the expert would have done on the step's state (``docs/coaching.md``;
+        computed by the sessions layer, ``None``: not known). ``known``: the session as the caller
+        last had it from the store (the live layer's copy); it is not read again, and the counters
+        move only if the row is still at that step.
         """
-        values = step_values(session_id, record)
+        values = step_values(session_id, record, expert)
         if next_pending is not None and next_pending.step != record.step + 1:
             raise StoreError(
                 f"the pending proposal after step {record.step} is for step {record.step + 1}, "
@@ -207,7 +209,7 @@ class Store(LogQueries, CheckpointStore):
 
         def write(conn: Connection) -> SessionInfo:
             info = _advance(conn, known, record.step, params)
-            INSERT_ONE_STEP.run(conn, {**values, "expert_action": expert_of(info.spec, record.state)})
+            INSERT_ONE_STEP.run(conn, values)
             # What the row now holds, without reading it back (every write goes through here).
             return replace(
                 info,
@@ -218,15 +220,22 @@ class Store(LogQueries, CheckpointStore):
 
         return self._writer.run(write, f"storing step {record.step}")
 
-    def append_steps(self, session_id: str, records: Iterable[StepRecord]) -> SessionInfo:
-        """Store many steps in one transaction (batch runs such as ``sparc simulate --db``)."""
+    def append_steps(
+        self, session_id: str, records: Iterable[StepRecord], experts: Sequence[Action] | None = None
+    ) -> SessionInfo:
+        """Store many steps in one transaction (batch runs such as ``sparc simulate --db``);
+        ``experts``: the expert's choice at each (as for :meth:`append_step`; ``None``: not known)."""
         records = list(records)
         for previous, record in itertools.pairwise(records):
             if record.step != previous.step + 1:
                 raise StoreError(
                     f"steps must be consecutive: expected step {previous.step + 1}, got {record.step}"
                 )
-        rows = [step_values(session_id, r) for r in records]
+        if experts is not None and len(experts) != len(records):
+            raise StoreError(f"{len(experts)} expert actions for {len(records)} steps")
+        rows = [
+            step_values(session_id, r, None if experts is None else experts[i]) for i, r in enumerate(records)
+        ]
         params = {
             "sid": session_id,
             "n_steps": len(records),
@@ -239,8 +248,6 @@ class Store(LogQueries, CheckpointStore):
             if not records:
                 return info
             _check_next(info, records[0].step)
-            for row, r in zip(rows, records, strict=True):
-                row["expert_action"] = expert_of(info.spec, r.state)
             conn.execute(INSERT_STEP, rows)
             conn.execute(ADVANCE, params)
             return _get(conn, session_id)

@@ -19,7 +19,6 @@ from app.store.errors import StoreError
 from app.store.models import CheckpointModel, SessionModel, StepModel
 from app.store.prepared import Prepared
 from app.store.records import Pending, PendingLike, SessionInfo
-from app.supervisor import paper_rule
 
 SESSIONS = cast(Table, SessionModel.__table__)
 STEPS = cast(Table, StepModel.__table__)
@@ -109,8 +108,9 @@ def record_of(row: RowMapping) -> StepRecord:
     )
 
 
-def step_values(session_id: str, r: StepRecord) -> dict[str, Any]:
-    """A record as the values of its step row."""
+def step_values(session_id: str, r: StepRecord, expert: Action | None = None) -> dict[str, Any]:
+    """A record as the values of its step row; ``expert``: the expert's choice on its state, as the
+    sessions layer computed it (``app.sessions.coaching``; ``None``: not known, stored as NULL)."""
     if len(r.scores) != N_ACTIONS:
         raise StoreError(f"step {r.step}: expected {N_ACTIONS} scores, got {len(r.scores)}")
     values: dict[str, Any] = {
@@ -135,17 +135,12 @@ def step_values(session_id: str, r: StepRecord) -> dict[str, Any]:
         "exclusion_reason": r.exclusion_reason,
         "excluded_at": aware(r.excluded_at, "excluded_at"),
         "excluded_before_step": r.excluded_before_step,
+        "expert_action": None if expert is None else int(expert),
     }
     values.update({c: float(v) for c, v in zip(STATE_COLUMNS, r.state, strict=True)})
     values.update({f"{c}_after": float(v) for c, v in zip(STATE_COLUMNS, r.state_after, strict=True)})
     values.update({c: float(v) for c, v in zip(SCORE_COLUMNS, r.scores, strict=True)})
     return values
-
-
-def expert_of(spec: SessionSpec, state: Any) -> int:
-    """The expert's choice on ``state``: the session's child's own rule (``docs/coaching.md``;
-    the same as ``app.sessions.coaching.expert_action``)."""
-    return int(paper_rule(state, *spec.thresholds))
 
 
 def session_of(row: RowMapping) -> SessionInfo:

@@ -23,7 +23,7 @@ from typing import Any
 
 import numpy as np
 
-from app.domain import TLX_SCALES
+from app.domain import TLX_MAX, TLX_MIN, TLX_SCALES
 
 #: The measures the summary and the comparison report, with how to say them.
 MEASURES: dict[str, str] = {
@@ -32,7 +32,7 @@ MEASURES: dict[str, str] = {
     "final_performance": "child's final performance",
     "median_response_ms": "median response time (ms)",
     "time_to_finish_s": "time to finish (s)",
-    "tlx": "raw NASA-TLX (0-100)",
+    "tlx": f"raw NASA-TLX ({TLX_MIN}-{TLX_MAX})",
 }
 
 

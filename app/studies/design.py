@@ -35,13 +35,27 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from app.domain import COUNTDOWN_MAX_S, COUNTDOWN_MIN_S, NAME_MAX, PAPER_CHILDREN, LearnerName
+from app.domain import (
+    NAME_MAX,
+    PAPER_CHILDREN,
+    Condition,
+    InvalidSpec,
+    LearnerName,
+    SessionSpec,
+    SupervisorKind,
+)
+from app.sessions.spec import new_spec
 
 #: A study's learners: the session learners, and the Wizard-of-Oz operator (nothing is proposed).
 STUDY_LEARNERS: tuple[str, ...] = (*LearnerName.values(), "wizard")
+#: The session settings a condition may give besides its countdown, passed to its sessions as they are.
+POLICY_SETTINGS = ("countdown_policy", "countdown_min_s", "countdown_max_s", "confirm_below")
+#: The bounds of a study file (the API's schema says them too: ``app/web/study_schemas.py``).
 MAX_CONDITIONS = 8
 MAX_PARTICIPANTS = 500
 MAX_STEPS = 100_000
+MAX_PRACTICE_STEPS = 1_000
+MAX_PROTOCOL = 20_000
 
 
 class StudyError(ValueError):
@@ -143,51 +157,54 @@ def from_dict(data: dict[str, Any]) -> StudyDesign:
     if len(set(names)) != len(names):
         raise StudyError(f"condition names must differ, got {names}")
     protocol = data.get("protocol", "")
-    if not isinstance(protocol, str) or len(protocol) > 20_000:
-        raise StudyError("protocol must be a text of at most 20,000 characters")
+    if not isinstance(protocol, str) or len(protocol) > MAX_PROTOCOL:
+        raise StudyError(f"protocol must be a text of at most {MAX_PROTOCOL:,} characters")
     participants = _int(data.get("participants", 12), "participants", 1, MAX_PARTICIPANTS)
-    practice = _int(data.get("practice_steps", 0), "practice_steps", 0, 1_000)
+    practice = _int(data.get("practice_steps", 0), "practice_steps", 0, MAX_PRACTICE_STEPS)
     return StudyDesign(name, conditions, participants, protocol, practice)
+
+
+def spec_of(condition: ConditionDesign, name: str) -> SessionSpec:
+    """A condition's session settings (``wizard``: the ``sparc`` learner, watching)."""
+    wizard = condition.learner == "wizard"
+    try:
+        return new_spec(
+            name=name,
+            child=condition.child,
+            learner="sparc" if wizard else condition.learner,
+            countdown_s=None if wizard else condition.countdown_s,
+            supervisor_kind=SupervisorKind.PERSON,
+            condition=Condition.WIZARD if wizard else Condition.SUPERVISED,
+            coach=False,  # the issue: coach mode is off in studies (the expert shows only in results)
+            **condition.policy,
+        )
+    except InvalidSpec as exc:
+        raise StudyError(f"condition {condition.name!r}: {exc}") from None
 
 
 def _condition(raw: Any, index: int) -> ConditionDesign:
     where = f"condition {index + 1}"
     if not isinstance(raw, dict):
         raise StudyError(f"{where} must be a table of settings")
-    keys = {
-        "name",
-        "learner",
-        "child",
-        "steps",
-        "countdown_s",
-        "countdown_policy",
-        "countdown_min_s",
-        "countdown_max_s",
-        "confirm_below",
-    }
-    _only(raw, keys, where)
+    _only(raw, {"name", "learner", "child", "steps", "countdown_s", *POLICY_SETTINGS}, where)
     name = _text(raw.get("name"), f"the name of {where}")
     where = f"condition {name!r}"
     learner = raw.get("learner", "sparc")
     if learner not in STUDY_LEARNERS:
         raise StudyError(f"{where}: unknown learner {learner!r}: expected one of {', '.join(STUDY_LEARNERS)}")
     steps = _int(raw.get("steps"), f"{where}: steps", 1, MAX_STEPS)
-    countdown = raw.get("countdown_s", 3.0)
-    if learner == "wizard":
-        countdown = None  # the operator chooses every action: nothing runs by itself
-    elif countdown is not None and not _number(countdown, COUNTDOWN_MIN_S, COUNTDOWN_MAX_S):
-        raise StudyError(
-            f"{where}: countdown_s must be in [{COUNTDOWN_MIN_S}, {COUNTDOWN_MAX_S}] s or absent"
-        )
-    policy = {
-        k: raw[k]
-        for k in ("countdown_policy", "countdown_min_s", "countdown_max_s", "confirm_below")
-        if k in raw
-    }
-    return ConditionDesign(name, learner, _child(raw.get("child", "high"), where), steps, countdown, policy)
+    # A wizard session always waits: the operator chooses every action, nothing runs by itself.
+    countdown = None if learner == "wizard" else raw.get("countdown_s", 3.0)
+    policy = {k: raw[k] for k in POLICY_SETTINGS if k in raw}
+    condition = ConditionDesign(
+        name, learner, _child(raw.get("child", "high"), where), steps, countdown, policy
+    )
+    spec_of(condition, name)  # the session settings are checked where they are declared: the spec
+    return condition
 
 
 def _child(raw: Any, where: str) -> str | tuple[float, float]:
+    """A paper child's name, or the two thresholds (their bounds are the spec's)."""
     if isinstance(raw, str):
         if raw not in {p.value for p in PAPER_CHILDREN}:
             names = ", ".join(p.value for p in PAPER_CHILDREN)
@@ -195,10 +212,8 @@ def _child(raw: Any, where: str) -> str | tuple[float, float]:
         return raw
     if isinstance(raw, dict):
         _only(raw, {"motivation_threshold", "engagement_threshold"}, f"{where}: child")
-        values = (raw.get("motivation_threshold"), raw.get("engagement_threshold"))
-        if all(_number(v, 0.0, 1.0) for v in values):
-            return (float(values[0]), float(values[1]))  # type: ignore[arg-type]
-    raise StudyError(f"{where}: child must be high, asymmetric, low or two thresholds in [0, 1]")
+        return (raw.get("motivation_threshold"), raw.get("engagement_threshold"))  # type: ignore[return-value]
+    raise StudyError(f"{where}: child must be high, asymmetric, low or two thresholds")
 
 
 def _only(data: dict[str, Any], allowed: set[str], where: str) -> None:
@@ -216,10 +231,8 @@ def _text(value: Any, what: str) -> str:
 
 
 def _int(value: Any, what: str, low: int, high: int) -> int:
+    if isinstance(value, float) and value.is_integer():
+        value = int(value)  # a whole number written 7.0 (as the API takes it)
     if isinstance(value, bool) or not isinstance(value, int) or not low <= value <= high:
         raise StudyError(f"{what} must be a whole number in [{low}, {high}], got {value!r}")
     return value
-
-
-def _number(value: Any, low: float, high: float) -> bool:
-    return not isinstance(value, bool) and isinstance(value, int | float) and low <= value <= high

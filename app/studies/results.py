@@ -27,7 +27,7 @@ from typing import Any
 
 import pyarrow as pa
 
-from app.domain import TLX_SCALES, DecisionKind, SessionSpec, Status
+from app.domain import TLX_MAX, TLX_MIN, TLX_SCALES, DecisionKind, SessionSpec, Status
 from app.engine import StepRecord
 from app.sessions.coaching import expert_action
 from app.sessions.export import to_bytes
@@ -38,6 +38,8 @@ from app.studies.design import StudyDesign, from_dict
 #: The measures compared between every pair of conditions (the study's main measures).
 MAIN_MEASURES = ("intervention_ratio", "agreement", "final_performance", "tlx")
 RESULT_FORMATS = ("json", "csv", "parquet")
+#: A TLX column's range, as the codebook says it.
+TLX_RANGE = f"{TLX_MIN}-{TLX_MAX}"
 
 
 def result_row(
@@ -190,9 +192,9 @@ COLUMNS: tuple[ResultColumn, ...] = (
     ResultColumn("median_response_ms", "number", MEASURES["median_response_ms"], "ms"),
     ResultColumn("time_to_finish_s", "number", MEASURES["time_to_finish_s"], "s"),
     ResultColumn(
-        "tlx", "number", "raw NASA-TLX: the mean of the six subscales (empty: not answered)", "0-100"
+        "tlx", "number", "raw NASA-TLX: the mean of the six subscales (empty: not answered)", TLX_RANGE
     ),
-    *(ResultColumn(f"tlx_{s}", "number", f"NASA-TLX subscale: {s}", "0-100") for s in TLX_SCALES),
+    *(ResultColumn(f"tlx_{s}", "number", f"NASA-TLX subscale: {s}", TLX_RANGE) for s in TLX_SCALES),
 )
 _ARROW = {"string": pa.string(), "integer": pa.int64(), "number": pa.float64()}
 

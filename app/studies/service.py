@@ -17,12 +17,11 @@ from datetime import datetime, timedelta
 from typing import Any
 
 from app.accounts.hashing import digest, new_secret
-from app.domain import Condition, InvalidSpec, SessionSpec, Status, SupervisorKind
+from app.domain import Status
 from app.live.service import LiveService
-from app.sessions.spec import new_spec
 from app.store import SessionInfo, Store
 from app.store.studies import NewLink, Participant, Questionnaire, StudyConflict, StudyRecord, StudySession
-from app.studies.design import ConditionDesign, StudyDesign, StudyError, code_of, from_dict
+from app.studies.design import StudyDesign, StudyError, code_of, from_dict, spec_of
 from app.studies.live import StudySteps
 
 #: A participant's one-time link works this long (it is spent when used).
@@ -66,25 +65,6 @@ class Progress:
         return PRACTICE if self.position == 0 else self.participant.order[self.position - 1]
 
 
-def spec_of(condition: ConditionDesign, name: str, steps: int | None = None) -> SessionSpec:
-    """A condition's session settings (``wizard``: the ``sparc`` learner, watching)."""
-    wizard = condition.learner == "wizard"
-    policy: dict[str, Any] = dict(condition.policy)
-    try:
-        return new_spec(
-            name=name,
-            child=condition.child,
-            learner="sparc" if wizard else condition.learner,
-            countdown_s=None if wizard else condition.countdown_s,
-            supervisor_kind=SupervisorKind.PERSON,
-            condition=Condition.WIZARD if wizard else Condition.SUPERVISED,
-            coach=False,  # the issue: coach mode is off in studies (the expert shows only in results)
-            **policy,
-        )
-    except (InvalidSpec, TypeError) as exc:
-        raise StudyError(f"condition {condition.name!r}: {exc}") from None
-
-
 class StudyService:
     """The studies of one store, run through the live sessions."""
 
@@ -107,9 +87,7 @@ class StudyService:
 
     def create(self, data: dict[str, Any], created_by: str | None) -> StudyRecord:
         """A study from the study file's values; :class:`StudyError` names what is wrong."""
-        design = from_dict(data)
-        for c in design.conditions:
-            spec_of(c, f"{design.name} · {c.name}")  # every condition must make a session
+        design = from_dict(data)  # every condition makes a session (``design.spec_of``)
         return self.store.studies.add_study(design.name, design.protocol, dict(data), created_by)
 
     def design(self, study_id: str) -> tuple[StudyRecord, StudyDesign]:

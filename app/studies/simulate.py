@@ -9,7 +9,7 @@ person's pace, with a person's errors) whose skill is drawn once per participant
   sigma 0.35 (most between 300 and 1000 ms).
 
 They meet the study's conditions in the order the balanced Latin square gives participant k; each
-session is the condition's settings (``service.spec_of``: ``wizard`` is the ``sparc`` learner
+session is the condition's settings (``design.spec_of``: ``wizard`` is the ``sparc`` learner
 watching, nothing proposed) run by the engine step by step, the countdown policy's window given to
 the person before each proposal (a response after it is a miss: the proposal runs). The practice
 is skipped (a virtual person does not learn from it) and nobody answers the questionnaire (TLX is
@@ -27,9 +27,8 @@ from app.engine import StepRecord
 from app.sessions.build import build_interaction
 from app.sessions.countdown import window_for
 from app.studies.analysis import ResultRow, paired, power
-from app.studies.design import StudyDesign, code_of
+from app.studies.design import StudyDesign, code_of, spec_of
 from app.studies.results import StudyResults, result_row, simulated_time_s
-from app.studies.service import spec_of
 from app.supervisor import PersonSupervisor, ScriptedSupervisor
 
 

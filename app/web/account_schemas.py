@@ -5,7 +5,7 @@ from __future__ import annotations
 from pydantic import BaseModel, Field
 
 from app.domain import Role
-from app.web.schemas import UTCTime, _Out
+from app.web.schemas import Out, UTCTime
 
 
 class MeOut(BaseModel):
@@ -16,7 +16,7 @@ class MeOut(BaseModel):
     via: str = Field(description="token or cookie")
 
 
-class UserOut(_Out):
+class UserOut(Out):
     """A user, as admins see it."""
 
     username: str

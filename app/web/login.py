@@ -11,7 +11,6 @@ routes await it without holding a thread, so a flood of sign-ins never stalls an
 from __future__ import annotations
 
 import asyncio
-from typing import Any
 
 from fastapi import APIRouter, Depends, Request, status
 from fastapi.concurrency import run_in_threadpool
@@ -19,6 +18,7 @@ from fastapi.responses import HTMLResponse, RedirectResponse, Response
 from fastapi.templating import Jinja2Templates
 
 from app.accounts import AccountService, BadCredentials, SignIn, Throttled
+from app.config import Settings
 from app.domain import Permission
 from app.store import AccountError
 from app.web.auth import COOKIE, Forbidden, Principal, UserDep, allow, page_user, same_origin
@@ -37,7 +37,8 @@ def safe_next(value: object) -> str:
     return "/"
 
 
-async def _form(request: Request) -> dict[str, str]:
+async def form_fields(request: Request) -> dict[str, str]:
+    """A posted form's text fields (files are left out)."""
     raw = await request.form()
     return {k: v for k, v in raw.items() if isinstance(v, str)}
 
@@ -53,7 +54,8 @@ def _throttled(response: Response, exc: Throttled) -> Response:
     return response
 
 
-def _signed_in(request: Request, settings: Any, signed: SignIn, to: str) -> Response:
+def signed_in(request: Request, settings: Settings, signed: SignIn, to: str) -> Response:
+    """Go to ``to`` with the new sign-in's cookie set."""
     response = RedirectResponse(to, status_code=status.HTTP_303_SEE_OTHER)
     secure = settings.secure_cookies if settings.secure_cookies is not None else request.url.scheme == "https"
     response.set_cookie(
@@ -78,7 +80,7 @@ def login_page(request: Request, templates: TemplatesDep, next: str = "/") -> Re
 async def login(
     request: Request, accounts: AccountsDep, settings: SettingsDep, templates: TemplatesDep
 ) -> Response:
-    form = await _form(request)
+    form = await form_fields(request)
     to = safe_next(form.get("next"))
     if not same_origin(request):  # login CSRF: another site signing a browser in as someone else
         raise Forbidden("cross-site sign-in refused")
@@ -92,7 +94,7 @@ async def login(
     except BadCredentials as exc:
         ctx = {"next": to, "username": username[:64], "error": str(exc)}
         return templates.TemplateResponse(request, "login.html", ctx, status_code=401)
-    return _signed_in(request, settings, signed, to)
+    return signed_in(request, settings, signed, to)
 
 
 @account.post("/logout")
@@ -113,7 +115,7 @@ def sign_in_once(
         detail = "this sign-in link was used already or has expired: restart the server for a new one"
         ctx = {"title": "Link not valid", "detail": detail, "back": None}
         return templates.TemplateResponse(request, "message.html", ctx, status_code=404)
-    return _signed_in(request, settings, signed, "/account/password?first=1")
+    return signed_in(request, settings, signed, "/account/password?first=1")
 
 
 def _password_page(
@@ -154,7 +156,7 @@ async def set_password(
             "a password is changed from a signed-in browser, with the current one, not with a token; "
             "an admin sets one with `sparc users password NAME --password-stdin`"
         )
-    form = await _form(request)
+    form = await form_fields(request)
     password = form.get("password", "")
     if password != form.get("again", ""):
         return _password_page(request, templates, principal, error="the two passwords differ")
@@ -165,7 +167,7 @@ async def set_password(
     except AccountError as exc:
         return _password_page(request, templates, principal, error=str(exc))
     # Every other browser of the user is signed out; this one goes on with a new session.
-    return _signed_in(request, settings, signed, "/")
+    return signed_in(request, settings, signed, "/")
 
 
 async def _change(

@@ -76,7 +76,7 @@ def spec_problems(message: str) -> dict[str, str]:
     form's as a whole (key ``"form"``).
     """
     for field, (label, rule) in FIELDS.items():
-        if message.startswith(f"{field} "):
+        if message.startswith((f"{field} ", f"{field}:")):
             return {field: f"{label} must be {rule}."}
     if "model" in message or "pretrained" in message:
         return {"pretrained": f"Pretrained model: {message.rstrip('.')}."}

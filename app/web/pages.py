@@ -36,6 +36,7 @@ from app.web.auth import Principal, UserDep, allow, page_user
 from app.web.coaching_views import coach_default
 from app.web.deps import LiveDep, SettingsDep, StoreDep, TemplatesDep
 from app.web.fragments import LivePage
+from app.web.login import form_fields
 from app.web.messages import control_refused, export_filename, form_problems, refusal, spec_problems
 from app.web.present import LEARNERS, Header, Row, chart_point, header, row, shown
 from app.web.schemas import SessionCreate, SessionOut
@@ -47,40 +48,31 @@ router = APIRouter(include_in_schema=False, dependencies=[Depends(page_user), al
 HOME_SESSIONS = 50
 
 
-def _number(text: str) -> int | float | str:
-    """A form's number as a number (the API's types are strict); text that is not one stays text."""
-    for kind in (int, float):
-        try:
-            return kind(text)
-        except ValueError:
-            continue
-    return text
+#: The new-session form's inputs that are fields of the API's body as they are.
+FORM_SETTINGS = ("name", "learner", "seed", "countdown_s", "pretrained")
 
 
 def form_body(form: dict[str, str]) -> SessionCreate:
-    """The API body a new-session form stands for (raises ``ValidationError``)."""
-    body: dict[str, Any] = {"supervisor_kind": "person", "learner": form.get("learner") or "sparc"}
-    if form.get("name", "").strip():
-        body["name"] = form["name"].strip()
-    profile = form.get("profile") or "high"
+    """The API body a new-session form stands for (raises ``ValidationError``).
+
+    Each input is read as its field's type says (``model_validate_strings``: ``"0.5"`` is a
+    number for a number's field); a blank input is left out, so the field takes its default.
+    """
+    given = {name: text.strip() for name, text in form.items() if text.strip()}
+    body: dict[str, Any] = {name: given[name] for name in FORM_SETTINGS if name in given}
+    body["supervisor_kind"] = "person"
+    profile = given.get("profile", "high")
     if profile == "custom":
-        body["child"] = {
-            name: _number(form[name]) if form.get(name) else None
-            for name in ("motivation_threshold", "engagement_threshold")
-        }
+        thresholds = ("motivation_threshold", "engagement_threshold")
+        body["child"] = {name: given[name] for name in thresholds if name in given}
     else:
         body["child"] = profile
-    if form.get("seed", "").strip():
-        body["seed"] = _number(form["seed"].strip())
-    if form.get("no_countdown"):
-        body["countdown_s"] = None
-    elif form.get("countdown_s", "").strip():
-        body["countdown_s"] = _number(form["countdown_s"].strip())
-    if form.get("pretrained", "").strip():
-        body["pretrained"] = form["pretrained"].strip()
     if form.get("coach_shown"):  # the form has the box: unticked is off
-        body["coach"] = bool(form.get("coach"))
-    return SessionCreate.model_validate(body)
+        body["coach"] = "true" if form.get("coach") else "false"
+    if form.get("no_countdown"):
+        body.pop("countdown_s", None)
+    parsed = SessionCreate.model_validate_strings(body, strict=False)
+    return parsed.model_copy(update={"countdown_s": None}) if form.get("no_countdown") else parsed
 
 
 def newest_sessions(live: LiveService, user: Principal) -> tuple[SessionOut, ...]:
@@ -206,8 +198,7 @@ def sessions_table(
 async def create(
     request: Request, user: UserDep, live: LiveDep, settings: SettingsDep, templates: TemplatesDep
 ) -> Response:
-    raw = await request.form()
-    form = {k: v for k, v in raw.items() if isinstance(v, str)}
+    form = await form_fields(request)
     try:
         spec = form_body(form).spec(settings.countdown_s, default_coach=coach_default(user))
         info = await run_in_threadpool(lambda: live.create(spec, owner=user.user.username))

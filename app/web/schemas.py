@@ -9,8 +9,9 @@ route converts anything by hand.
 
 from __future__ import annotations
 
+from dataclasses import MISSING, fields
 from datetime import UTC, datetime
-from typing import Annotated, Any, Literal
+from typing import TYPE_CHECKING, Annotated, Any, Literal, get_type_hints
 
 from fastapi import Query
 from pydantic import (
@@ -22,36 +23,31 @@ from pydantic import (
     PlainSerializer,
     PlainValidator,
     Strict,
+    TypeAdapter,
     WithJsonSchema,
-    model_validator,
+    create_model,
 )
 
 from app.domain import (
     ACTION_NAMES,
-    COUNTDOWN_MAX_S,
-    COUNTDOWN_MIN_S,
-    NAME_MAX,
-    PAPER_CHILDREN,
-    SCALED_MAX_S,
-    SCALED_MIN_S,
-    SEED_LIMIT,
     STATE_NAMES,
     Action,
     Condition,
-    CountdownPolicy,
     DecisionKind,
-    GuardSettings,
-    LearnerName,
+    Flag,
     NoticeKind,
+    PaperChild,
     ProfileName,
+    Reason,
     SessionSpec,
+    Share,
     Status,
     SupervisorKind,
     WaitReason,
     WarningReason,
 )
 from app.sessions.model_files import MODEL_NAME
-from app.sessions.spec import UNSET, new_spec
+from app.sessions.spec import REQUEST_SETTINGS, new_spec
 
 
 def _keyed(names: tuple[str, ...]) -> Any:
@@ -88,28 +84,55 @@ ActionName = Annotated[
 PerAction = Annotated[dict[str, float], BeforeValidator(_keyed(ACTION_NAMES))]
 CountPerAction = Annotated[dict[str, int], BeforeValidator(_keyed(ACTION_NAMES))]
 UTCTime = Annotated[datetime, BeforeValidator(_utc)]
-# Numbers are strict: "7", true and 1 for true are not numbers (a bool is an int to Python).
-Threshold = Annotated[float, Strict(), Field(ge=0.0, le=1.0, allow_inf_nan=False)]
-Countdown = Annotated[float, Strict(), Field(ge=COUNTDOWN_MIN_S, le=COUNTDOWN_MAX_S, allow_inf_nan=False)]
 ModelName = Annotated[
     str, Field(pattern=f"^{MODEL_NAME.pattern}$", description="a model's name (GET /api/models)")
 ]
-NamedChild = Annotated[
-    ProfileName, WithJsonSchema({"type": "string", "enum": [p.value for p in PAPER_CHILDREN]})
-]
 
 
-class _Out(BaseModel):
+class Out(BaseModel):
+    """A response, read off the attributes of what the layers below hand out."""
+
     model_config = ConfigDict(from_attributes=True)
 
 
-class StateOut(_Out):
+class StateOut(Out):
     performance: float
     engagement: float
     motivation: float
 
 
 State = Annotated[StateOut, BeforeValidator(_keyed(STATE_NAMES))]
+
+
+# -- a session's settings, as SessionSpec declares them ----------------------------------------
+
+#: The settings the API takes and shows one by one; the child's three are one object (``child``),
+#: the name is the session's own, and the learner's config and its schedule are set by the code.
+SETTINGS = tuple(
+    name for name in REQUEST_SETTINGS if name not in ("child", "name", "learner_config", "deferred_rounds")
+)
+_HINTS = get_type_hints(SessionSpec, include_extras=True)
+_DEFAULTS = {f.name: f for f in fields(SessionSpec)}
+_DESCRIPTIONS = {
+    name: prop.get("description", "")
+    for name, prop in TypeAdapter(SessionSpec).json_schema()["properties"].items()
+}
+
+
+def setting(name: str, *, kind: Any = None, default: Any = MISSING, note: str = "", **field: Any) -> Any:
+    """SessionSpec's field ``name`` as a pydantic field definition: its type (with its bound),
+    default and description as the spec declares them. ``kind`` replaces the type (``T | None``
+    for a request that may say null), ``default`` the default; ``note`` is added to the description;
+    ``field`` is more of pydantic's ``Field`` (an alias)."""
+    declared = _DEFAULTS[name]
+    if default is not MISSING:
+        field["default"] = default
+    elif declared.default_factory is not MISSING:
+        field["default_factory"] = declared.default_factory
+    elif declared.default is not MISSING:
+        field["default"] = declared.default
+    description = " ".join(part for part in (_DESCRIPTIONS[name], note) if part)
+    return (_HINTS[name] if kind is None else kind, Field(description=description, **field))
 
 
 # -- requests ---------------------------------------------------------------------------------
@@ -120,85 +143,49 @@ class ChildThresholds(BaseModel):
 
     model_config = ConfigDict(extra="forbid")
 
-    motivation_threshold: Threshold
-    engagement_threshold: Threshold
+    motivation_threshold: Share
+    engagement_threshold: Share
 
 
-_GUARD = GuardSettings()
+Child = Annotated[
+    PaperChild | ChildThresholds,
+    Field(description="One of the paper's children, or a custom child's thresholds."),
+]
+"""A new session's child: ``"high"``, ``"asymmetric"``, ``"low"``, or custom thresholds."""
 
 
-class GuardIn(BaseModel):
-    """The attention guard's settings (``docs/supervision.md``); 0 or null turns a rule off."""
-
-    model_config = ConfigDict(extra="forbid", from_attributes=True)
-
-    window: Annotated[int, Strict(), Field(ge=1, le=1000)] = _GUARD.window
-    pause_after_timeouts: Annotated[int, Strict(), Field(ge=0, le=1000)] = _GUARD.pause_after_timeouts
-    rubber_stamp_ms: Annotated[float, Strict(), Field(ge=0, le=10_000, allow_inf_nan=False)] = (
-        _GUARD.rubber_stamp_ms
-    )
-    rubber_stamp_streak: Annotated[int, Strict(), Field(ge=0, le=1000)] = _GUARD.rubber_stamp_streak
-    ask_above_refusal: Threshold | None = _GUARD.ask_above_refusal
-
-
-class SessionCreate(BaseModel):
-    """``POST /api/sessions``: omitted fields take their defaults (``countdown_s``: the server's)."""
+class SessionRequest(BaseModel):
+    """What ``POST /api/sessions`` does with its body (the fields: :data:`SessionCreate`)."""
 
     model_config = ConfigDict(extra="forbid")
 
-    name: Annotated[str, Field(min_length=1, max_length=NAME_MAX)] | None = None
-    child: NamedChild | ChildThresholds = ProfileName.HIGH
-    learner: LearnerName = LearnerName.SPARC
-    seed: Annotated[int, Strict(), Field(ge=0, lt=SEED_LIMIT)] | None = None
-    countdown_s: Countdown | None = None
-    supervisor_kind: SupervisorKind = SupervisorKind.API
-    pretrained: ModelName | None = None
-    countdown_policy: CountdownPolicy = CountdownPolicy.FIXED
-    countdown_min_s: Countdown = SCALED_MIN_S
-    countdown_max_s: Countdown = SCALED_MAX_S
-    confirm_below: Threshold = 0.0
-    guard: GuardIn = Field(default_factory=GuardIn)
-    coach: Annotated[bool, Strict()] | None = Field(
-        default=None, description="coach mode; null: on for a trainee, else off"
-    )
-    condition: Literal[Condition.SUPERVISED, Condition.WIZARD] = Condition.SUPERVISED
-    change_at: Annotated[int, Strict(), Field(ge=1, lt=SEED_LIMIT)] | None = None
-    change_to: NamedChild | None = None
-
-    @model_validator(mode="after")
-    def _min_not_above_max(self) -> SessionCreate:
-        if self.countdown_min_s > self.countdown_max_s:
-            raise ValueError(
-                f"countdown_min_s ({self.countdown_min_s}) must not be more than countdown_max_s "
-                f"({self.countdown_max_s})"
-            )
-        return self
-
     def spec(self, default_countdown_s: float | None, default_coach: bool = False) -> SessionSpec:
         """The new session's validated settings, with the defaults filled in."""
-        child: str | tuple[float, float]
-        if isinstance(self.child, ChildThresholds):
-            child = (self.child.motivation_threshold, self.child.engagement_threshold)
-        else:
-            child = self.child
-        return new_spec(
-            name=self.name,
-            child=child,
-            learner=self.learner,
-            seed=self.seed,
-            countdown_s=self.countdown_s if "countdown_s" in self.model_fields_set else UNSET,
-            default_countdown_s=default_countdown_s,
-            supervisor_kind=self.supervisor_kind,
-            pretrained=self.pretrained,
-            countdown_policy=self.countdown_policy,
-            countdown_min_s=self.countdown_min_s,
-            countdown_max_s=self.countdown_max_s,
-            confirm_below=self.confirm_below,
-            guard=self.guard.model_dump(),
-            coach=default_coach if self.coach is None else self.coach,
-            condition=self.condition,
-            change=(self.change_at, self.change_to),
-        )
+        values = self.model_dump()
+        if "countdown_s" not in self.model_fields_set:
+            del values["countdown_s"]  # omitted: the server's; null: no countdown
+        if values.get("coach") is None:
+            values["coach"] = default_coach
+        return new_spec(default_countdown_s=default_countdown_s, **values)
+
+
+_REQUEST = {
+    "name": setting(
+        "name", kind=_HINTS["name"] | None, default=None, note="Null or omitted: the child and the time."
+    ),
+    "child": (Child, ProfileName.HIGH),
+    **{name: setting(name) for name in SETTINGS},
+}
+_REQUEST.update(
+    seed=setting("seed", kind=_HINTS["seed"] | None, default=None, note="Null or omitted: drawn at random."),
+    countdown_s=setting("countdown_s", default=None, note="Omitted: the server's (``SPARC_COUNTDOWN_S``)."),
+    supervisor_kind=setting("supervisor_kind", default=SupervisorKind.API),
+    pretrained=setting(
+        "pretrained", kind=ModelName | None, note="A request names a model of the models folder."
+    ),
+    coach=setting("coach", kind=Flag | None, default=None, note="Null: on for a trainee, else off."),
+    condition=setting("condition", kind=Literal[Condition.SUPERVISED, Condition.WIZARD]),
+)
 
 
 class DecisionIn(BaseModel):
@@ -216,29 +203,27 @@ class ExclusionIn(BaseModel):
 
     model_config = ConfigDict(extra="forbid")
 
-    reason: Annotated[str, Field(min_length=1, max_length=500)]
+    reason: Reason = Field(description="kept without the spaces around it")
 
 
 # -- responses --------------------------------------------------------------------------------
 
 
-class ChildOut(_Out):
+class ChildOut(Out):
+    """The session's child: a paper child or ``custom``, and the thresholds a proposition needs."""
+
     profile: ProfileName
-    motivation_threshold: float
-    engagement_threshold: float
+    motivation_threshold: Share
+    engagement_threshold: Share
 
 
-def _spec(field: str) -> Any:
-    return Field(validation_alias=AliasPath("spec", field))
-
-
-class NoticeOut(_Out):
+class NoticeOut(Out):
     kind: NoticeKind
     step: int = Field(description="the step at which the notice came")
     message: str
 
 
-class AttentionOut(_Out):
+class AttentionOut(Out):
     """The attention guard's rolling figures (``docs/supervision.md``)."""
 
     proposals: int = Field(description="decided proposals in the rolling window")
@@ -251,7 +236,7 @@ class AttentionOut(_Out):
     notices: list[NoticeOut]
 
 
-class WarningOut(_Out):
+class WarningOut(Out):
     """An earlier step in a similar state where the proposed action went badly."""
 
     step: int
@@ -260,38 +245,46 @@ class WarningOut(_Out):
     distance: float = Field(description="in the learner's standardised input space")
 
 
-class SessionOut(_Out):
-    """A session: its settings, status and counters."""
+class SessionFacts(Out):
+    """A session's status and counters (with its settings: :data:`SessionOut`)."""
 
     id: str
     name: str
     status: Status
     step: int = Field(validation_alias="step_count", description="steps executed")
     child: ChildOut = Field(validation_alias="spec")
-    learner: LearnerName = _spec("learner")
-    seed: int = _spec("seed")
-    countdown_s: float | None = _spec("countdown_s")
     interventions: int
     intervention_rate: float
     created_at: UTCTime
     ended_at: UTCTime | None
-    condition: Condition = _spec("condition")
-    supervisor_kind: SupervisorKind = _spec("supervisor_kind")
-    pretrained: str | None = _spec("pretrained")
     pending_proposal_id: str | None
     owner: str | None = Field(default=None, description="who created the session (null: a batch run)")
-    countdown_policy: CountdownPolicy = _spec("countdown_policy")
-    countdown_min_s: float = _spec("countdown_min_s")
-    countdown_max_s: float = _spec("countdown_max_s")
-    confirm_below: float = _spec("confirm_below")
-    guard: GuardIn = _spec("guard")
-    coach: bool = _spec("coach")
     attention: AttentionOut | None = Field(description="null unless the session is live")
-    change_at: int | None = _spec("change_at")
-    change_to: ProfileName | None = _spec("change_to")
 
 
-class ProposalOut(_Out):
+# The request's and the session's fields are made from SessionSpec's when this module is loaded;
+# to mypy, each is the base class that says what it does with them.
+if TYPE_CHECKING:
+    SessionCreate = SessionRequest
+    SessionOut = SessionFacts
+else:
+    SessionCreate = create_model(
+        "SessionCreate",
+        __base__=SessionRequest,
+        __module__=__name__,
+        __doc__="``POST /api/sessions``: a new session's settings; an omitted one takes its default.",
+        **_REQUEST,
+    )
+    SessionOut = create_model(
+        "SessionOut",
+        __base__=SessionFacts,
+        __module__=__name__,
+        __doc__="A session: its settings, status and counters.",
+        **{name: setting(name, validation_alias=AliasPath("spec", name)) for name in SETTINGS},
+    )
+
+
+class ProposalOut(Out):
     """The pending proposal; ``deadline`` is absolute (null: no countdown, wait for a decision)."""
 
     proposal_id: str
@@ -312,7 +305,7 @@ class ProposalOut(_Out):
     warnings: list[WarningOut]
 
 
-class StepOut(_Out):
+class StepOut(Out):
     """One executed step, with the cumulative counts the charts draw."""
 
     step: int
@@ -372,7 +365,7 @@ class ExclusionOut(StepOut):
         )
 
 
-class SnapshotOut(_Out):
+class SnapshotOut(Out):
     """The first event of every stream: everything needed to draw the session from scratch."""
 
     seq: int

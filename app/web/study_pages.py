@@ -16,8 +16,9 @@ from urllib.parse import quote
 
 from fastapi import APIRouter, Depends, HTTPException, Request, status
 from fastapi.responses import HTMLResponse, RedirectResponse, Response
+from pydantic import ValidationError
 
-from app.domain import Permission, Status
+from app.domain import TLX_MAX, TLX_MIN, TLX_SCALES, Permission, Status
 from app.store.studies import StudyConflict, StudyRecord
 from app.studies.analysis import MEASURES
 from app.studies.figure import study_figure
@@ -26,26 +27,28 @@ from app.studies.service import StudyService
 from app.web.api.studies import study_errors
 from app.web.auth import UserDep, allow, page_user
 from app.web.deps import AccountsDep, SettingsDep, StudiesDep, TemplatesDep
-from app.web.login import _form, _signed_in
+from app.web.login import form_fields, signed_in
+from app.web.study_schemas import QuestionnaireIn
 from app.web.views import View, show
 
 router = APIRouter(include_in_schema=False, dependencies=[Depends(page_user), allow(Permission.SUPERVISE)])
 research = APIRouter(include_in_schema=False, dependencies=[Depends(page_user), allow(Permission.READ_ALL)])
 join = APIRouter(include_in_schema=False)
 
-#: The raw NASA-TLX's scales as the form asks them (Hart & Staveland 1988).
-SCALES = (
-    ("mental", "Mental demand", "How mentally demanding was the task?"),
-    ("physical", "Physical demand", "How physically demanding was the task?"),
-    ("temporal", "Temporal demand", "How hurried or rushed was the pace of the task?"),
-    (
-        "performance",
+#: How the form asks each of the raw NASA-TLX's scales (Hart & Staveland 1988): label and question.
+QUESTIONS = {
+    "mental": ("Mental demand", "How mentally demanding was the task?"),
+    "physical": ("Physical demand", "How physically demanding was the task?"),
+    "temporal": ("Temporal demand", "How hurried or rushed was the pace of the task?"),
+    "performance": (
         "Performance",
-        "How successful were you in doing what you were asked? (0 perfect, 100 failure)",
+        f"How successful were you in doing what you were asked? ({TLX_MIN} perfect, {TLX_MAX} failure)",
     ),
-    ("effort", "Effort", "How hard did you have to work to reach your level of performance?"),
-    ("frustration", "Frustration", "How insecure, discouraged, irritated, stressed or annoyed were you?"),
-)
+    "effort": ("Effort", "How hard did you have to work to reach your level of performance?"),
+    "frustration": ("Frustration", "How insecure, discouraged, irritated, stressed or annoyed were you?"),
+}
+#: The form's scales in the vocabulary's order: (name, label, question).
+SCALES = tuple((name, *QUESTIONS[name]) for name in TLX_SCALES)
 
 
 @dataclass(frozen=True, slots=True)
@@ -110,7 +113,7 @@ def join_by_link(
         detail = "this study link was used already or is not valid: ask the researcher for a new one"
         ctx = {"title": "Link not valid", "detail": detail, "back": None}
         return templates.TemplateResponse(request, "message.html", ctx, status_code=404)
-    return _signed_in(request, settings, signed, f"/studies/{found.study_id}/participate")
+    return signed_in(request, settings, signed, f"/studies/{found.study_id}/participate")
 
 
 def _participant_code(studies: StudyService, study_id: str, username: str) -> str:
@@ -163,15 +166,16 @@ def start_next(study_id: str, user: UserDep, studies: StudiesDep) -> Response:
 
 @router.post("/studies/{study_id}/participate/questionnaire")
 async def answer(request: Request, study_id: str, user: UserDep, studies: StudiesDep) -> Response:
-    """The NASA-TLX form: six whole numbers 0–100; then the next step of the path."""
-    form = await _form(request)
-    scales: dict[str, int] = {}
-    for key, label, _hint in SCALES:
-        text = form.get(key, "")
-        if not (text.isascii() and text.isdigit() and 0 <= int(text) <= 100):
-            problem = quote(f"{label} must be a whole number from 0 to 100")
-            return _see(f"/studies/{study_id}/participate?error={problem}")
-        scales[key] = int(text)
+    """The NASA-TLX form: six whole numbers 0–100 (read as the API's ``QuestionnaireIn``); then
+    the next step of the path."""
+    form = await form_fields(request)
+    try:
+        answers = QuestionnaireIn.model_validate_strings({name: form.get(name, "") for name in TLX_SCALES})
+    except ValidationError as exc:
+        label = QUESTIONS[str(exc.errors()[0]["loc"][0])][0]
+        problem = quote(f"{label} must be a whole number from {TLX_MIN} to {TLX_MAX}")
+        return _see(f"/studies/{study_id}/participate?error={problem}")
+    scales = answers.scales()
     code = _participant_code(studies, study_id, user.user.username)
     tie = next(
         (t for t in studies.store.studies.sessions(study_id, code) if t.session_id == form.get("session_id")),

@@ -8,37 +8,51 @@ sentence is the 422's detail).
 from __future__ import annotations
 
 from datetime import datetime
-from typing import Annotated, Any
+from typing import TYPE_CHECKING, Annotated, Any, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, Strict
+from pydantic import BaseModel, ConfigDict, Field, Strict, create_model
 
-from app.domain import NAME_MAX, CountdownPolicy
-from app.web.schemas import SessionOut
+from app.domain import TLX_SCALES, WHOLE, Name, ProfileName, TlxScale
+from app.studies.design import (
+    MAX_CONDITIONS,
+    MAX_PARTICIPANTS,
+    MAX_PRACTICE_STEPS,
+    MAX_PROTOCOL,
+    MAX_STEPS,
+    POLICY_SETTINGS,
+    STUDY_LEARNERS,
+)
+from app.web.schemas import Child, SessionOut, setting
 
-Scale = Annotated[int, Strict(), Field(ge=0, le=100)]
+
+def _whole(low: int, high: int, description: str, default: Any = ...) -> Any:
+    return (Annotated[int, Strict(), Field(ge=low, le=high), WHOLE], Field(default, description=description))
 
 
-class ChildIn(BaseModel):
+class ConditionValues(BaseModel):
+    """What a study's condition does with its values (the fields: :data:`ConditionIn`)."""
+
     model_config = ConfigDict(extra="forbid")
 
-    motivation_threshold: float
-    engagement_threshold: float
 
-
-class ConditionIn(BaseModel):
-    """One condition: a session template every participant meets once."""
-
-    model_config = ConfigDict(extra="forbid")
-
-    name: Annotated[str, Field(min_length=1, max_length=NAME_MAX)]
-    learner: str = Field("sparc", description="sparc, paper, random or wizard (nothing proposed)")
-    child: str | ChildIn = Field("high", description="high, asymmetric, low, or two thresholds")
-    steps: int = Field(description="the session ends itself after this many steps")
-    countdown_s: float | None = Field(3.0, description="null: wait for a decision (wizard always waits)")
-    countdown_policy: CountdownPolicy | None = None
-    countdown_min_s: float | None = None
-    countdown_max_s: float | None = None
-    confirm_below: float | None = None
+if TYPE_CHECKING:  # the condition's session settings are made from SessionSpec's (to mypy: its base)
+    ConditionIn = ConditionValues
+else:
+    ConditionIn = create_model(
+        "ConditionIn",
+        __base__=ConditionValues,
+        __module__=__name__,
+        __doc__="One condition: a session template every participant meets once.",
+        name=(Name, ...),
+        learner=(
+            Literal[STUDY_LEARNERS],
+            Field("sparc", description="a session's learner, or wizard (Wizard-of-Oz: nothing is proposed)"),
+        ),
+        child=(Child, ProfileName.HIGH),
+        steps=_whole(1, MAX_STEPS, "the session ends itself after this many steps"),
+        countdown_s=setting("countdown_s", note="A wizard session always waits."),
+        **{name: setting(name) for name in POLICY_SETTINGS},
+    )
 
 
 class StudyCreate(BaseModel):
@@ -46,11 +60,17 @@ class StudyCreate(BaseModel):
 
     model_config = ConfigDict(extra="forbid")
 
-    name: Annotated[str, Field(min_length=1, max_length=NAME_MAX)]
-    protocol: str = Field("", description="the instructions shown to participants")
-    participants: int = Field(12, description="how many participants the study enrols")
-    practice_steps: int = Field(0, description="steps of the practice session before the first condition")
-    conditions: list[ConditionIn]
+    name: Name
+    protocol: str = Field("", max_length=MAX_PROTOCOL, description="the instructions shown to participants")
+    participants: Annotated[int, Strict(), Field(ge=1, le=MAX_PARTICIPANTS), WHOLE] = Field(
+        12, description="how many participants the study enrols"
+    )
+    practice_steps: Annotated[int, Strict(), Field(ge=0, le=MAX_PRACTICE_STEPS), WHOLE] = Field(
+        0, description="steps of the practice session before the first condition"
+    )
+    conditions: list[ConditionIn] = Field(
+        min_length=1, max_length=MAX_CONDITIONS, description="their names differ from each other"
+    )
 
     def values(self) -> dict[str, Any]:
         """The study file's values (what was given, unset settings left out)."""
@@ -105,17 +125,26 @@ class ParticipantProgressOut(BaseModel):
     session_id: str | None
 
 
-class QuestionnaireIn(BaseModel):
-    """The raw NASA-TLX: six subscales, 0–100 each (whole numbers)."""
+class QuestionnaireAnswers(BaseModel):
+    """What a NASA-TLX answer does with its scales (the fields: :data:`QuestionnaireIn`)."""
 
     model_config = ConfigDict(extra="forbid")
 
-    mental: Scale
-    physical: Scale
-    temporal: Scale
-    performance: Scale
-    effort: Scale
-    frustration: Scale
+    def scales(self) -> dict[str, int]:
+        """The six subscales by name."""
+        return {name: int(getattr(self, name)) for name in TLX_SCALES}
+
+
+if TYPE_CHECKING:  # one field per subscale of TLX_SCALES (to mypy: the base)
+    QuestionnaireIn = QuestionnaireAnswers
+else:
+    QuestionnaireIn = create_model(
+        "QuestionnaireIn",
+        __base__=QuestionnaireAnswers,
+        __module__=__name__,
+        __doc__="The raw NASA-TLX: six subscales, each a whole number from 0 to 100.",
+        **{name: (TlxScale, ...) for name in TLX_SCALES},
+    )
 
 
 class QuestionnaireOut(BaseModel):

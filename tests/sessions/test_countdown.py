@@ -59,15 +59,15 @@ def test_other_shapes_for_the_benchmarks() -> None:
 @pytest.mark.parametrize(
     ("overrides", "message"),
     [
-        ({"countdown_min_s": 0.1}, r"countdown_min_s must be a number of seconds in \[0.5, 60.0\], got 0.1"),
-        ({"countdown_max_s": 61}, r"countdown_max_s must be a number of seconds in \[0.5, 60.0\], got 61"),
-        ({"countdown_max_s": float("nan")}, "countdown_max_s must be a number"),
+        ({"countdown_min_s": 0.1}, "countdown_min_s must be greater than or equal to 0.5, got 0.1"),
+        ({"countdown_max_s": 61}, "countdown_max_s must be less than or equal to 60, got 61"),
+        ({"countdown_max_s": float("nan")}, "countdown_max_s must be a finite number, got nan"),
         (
             {"countdown_min_s": 9.0, "countdown_max_s": 4.0},
             r"countdown_min_s \(9.0\) must not be more than countdown_max_s \(4.0\)",
         ),
-        ({"confirm_below": 1.5}, r"confirm_below must be a number in \[0, 1\], got 1.5"),
-        ({"confirm_below": True}, "confirm_below must be a number"),
+        ({"confirm_below": 1.5}, "confirm_below must be less than or equal to 1, got 1.5"),
+        ({"confirm_below": True}, "confirm_below must be a valid number, got True"),
         (
             {"countdown_policy": "adaptive"},
             "unknown countdown policy 'adaptive': expected one of fixed, scaled",
@@ -83,17 +83,20 @@ def test_bad_policy_settings_are_refused_with_their_name(overrides: dict[str, ob
     ("guard", "message"),
     [
         ({"windwo": 20}, "unknown guard setting windwo: expected some of window"),
-        ({"window": 0}, r"guard.window must be an integer in \[1, 1000\], got 0"),
-        ({"pause_after_timeouts": -1}, r"guard.pause_after_timeouts must be an integer in \[0, 1000\]"),
-        ({"pause_after_timeouts": 2.5}, "guard.pause_after_timeouts must be an integer"),
-        ({"rubber_stamp_ms": -5}, r"guard.rubber_stamp_ms must be in \[0, 10000\] ms"),
-        ({"ask_above_refusal": 2}, r"guard.ask_above_refusal must be a number in \[0, 1\] or None"),
+        ({"window": 0}, "guard.window must be greater than or equal to 1, got 0"),
+        (
+            {"pause_after_timeouts": -1},
+            "guard.pause_after_timeouts must be greater than or equal to 0, got -1",
+        ),
+        ({"pause_after_timeouts": 2.5}, "guard.pause_after_timeouts must be a valid integer, got 2.5"),
+        ({"rubber_stamp_ms": -5}, "guard.rubber_stamp_ms must be greater than or equal to 0, got -5"),
+        ({"ask_above_refusal": 2}, "guard.ask_above_refusal must be less than or equal to 1, got 2"),
         ("loud", "guard must be a dict of settings, got str"),
     ],
 )
 def test_bad_guard_settings_are_refused_with_their_name(guard: object, message: str) -> None:
     with pytest.raises(InvalidSpec, match=message):
-        SessionSpec(name="g", guard=guard)  # type: ignore[arg-type]
+        SessionSpec(name="g", guard=guard).validate()  # type: ignore[arg-type]
 
 
 def test_guard_overrides_keep_the_other_defaults() -> None:

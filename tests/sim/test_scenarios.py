@@ -114,7 +114,7 @@ def test_the_session_spec_carries_a_change_and_refuses_half_of_one():
         SessionSpec(name="c", change_at=5).validate()
     with pytest.raises(InvalidSpec, match="one of the paper's children"):
         SessionSpec(name="c", change_at=5, change_to="custom").validate()  # type: ignore[arg-type]
-    with pytest.raises(InvalidSpec, match="change_at must be a positive integer"):
+    with pytest.raises(InvalidSpec, match="change_at must be greater than or equal to 1, got 0"):
         SessionSpec(name="c", change_at=0, change_to="low").validate()  # type: ignore[arg-type]
     with pytest.raises(InvalidSpec, match="change_to: unknown child profile"):
         SessionSpec(name="c", change_at=5, change_to="medium")  # type: ignore[arg-type]

@@ -28,7 +28,7 @@ def test_coach_mode_round_trips_and_is_off_by_default(store: Store) -> None:
 
 
 def test_a_coach_that_is_not_a_boolean_is_refused() -> None:
-    with pytest.raises(InvalidSpec, match="coach must be true or false, got 'yes'"):
+    with pytest.raises(InvalidSpec, match="coach must be a valid boolean, got 'yes'"):
         SessionSpec(name="c", coach="yes").validate()  # type: ignore[arg-type]
 
 

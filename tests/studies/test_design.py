@@ -74,9 +74,29 @@ def test_a_study_file_gives_its_conditions_and_orders(tmp_path: Path) -> None:
         ({"conditions": [{"name": "a", "learner": "oracle", "steps": 10}]}, "unknown learner 'oracle'"),
         ({"conditions": [{"name": "a", "steps": 0}]}, "steps must be a whole number"),
         ({"conditions": [{"name": "a", "steps": 5, "child": "medium"}]}, "unknown child 'medium'"),
-        ({"conditions": [{"name": "a", "steps": 5, "countdown_s": 0.1}]}, "countdown_s must be in"),
+        (
+            {"conditions": [{"name": "a", "steps": 5, "countdown_s": 0.1}]},
+            "'a': countdown_s must be greater than or equal to 0.5",
+        ),
         ({"conditions": [{"name": "a", "steps": 5}, {"name": "a", "steps": 5}]}, "names must differ"),
-        ({"conditions": [{"name": "a", "steps": 5, "child": {"motivation_threshold": 2}}]}, "two thresholds"),
+        (
+            {"conditions": [{"name": "a", "steps": 5, "child": {"motivation_threshold": 2}}]},
+            "motivation_threshold must be less than",
+        ),
+        (
+            {
+                "conditions": [
+                    {
+                        "name": "a",
+                        "steps": 5,
+                        "countdown_policy": "scaled",
+                        "countdown_min_s": 9,
+                        "countdown_max_s": 3,
+                    }
+                ]
+            },
+            "must not be more than countdown_max_s",
+        ),
     ],
 )
 def test_a_bad_design_is_refused_in_words(change: dict, message: str) -> None:

@@ -119,7 +119,11 @@ def test_the_results_export_opens_in_pandas_with_the_codebooks_types(
     client.post(f"/api/studies/{sid}/participants", json={"username": "dora"}, headers=researcher)
     session = client.post(f"/api/studies/{sid}/participants/P01/next", headers=who).json()
     run_session(client, who, session)
-    client.post(f"/api/sessions/{session['id']}/questionnaire", json=TLX, headers=who)
+    # 40.0 is the whole number 40 (JSON Schema's integer): taken as it is.
+    answered = client.post(
+        f"/api/sessions/{session['id']}/questionnaire", json={**TLX, "mental": 40.0}, headers=who
+    )
+    assert answered.status_code == 201 and answered.json()["scales"]["mental"] == 40
     codebook = client.get(f"/api/studies/{sid}/datapackage.json?format=csv", headers=researcher).json()
     fields = {f["name"]: f["type"] for f in codebook["resources"][0]["schema"]["fields"]}
     csv = client.get(f"/api/studies/{sid}/results?format=csv", headers=researcher)
@@ -146,9 +150,13 @@ def test_refusals_say_what_is_wrong_and_change_nothing(
     assert client.post("/api/studies", json=STUDY).status_code == 403  # a trainee
     bad = {**STUDY, "conditions": [{**STUDY["conditions"][0], "learner": "oracle"}]}
     r = client.post("/api/studies", json=bad, headers=researcher)
-    assert r.status_code == 422 and "unknown learner 'oracle'" in r.text
+    assert r.status_code == 422 and r.json()["detail"][0]["loc"] == ["body", "conditions", 0, "learner"]
     r = client.post("/api/studies", json={**STUDY, "conditions": []}, headers=researcher)
     assert r.status_code == 422
+    # What the schema cannot say is said by the study's own check, in words.
+    twice = {**STUDY, "conditions": [STUDY["conditions"][0]] * 2}
+    r = client.post("/api/studies", json=twice, headers=researcher)
+    assert r.status_code == 422 and "names must differ" in r.text
     sid = client.post("/api/studies", json={**STUDY, "participants": 1}, headers=researcher).json()["id"]
     assert client.post("/api/studies/nope/participants", json={}, headers=researcher).status_code == 404
     r = client.post(f"/api/studies/{sid}/participants", json={"username": "ghost"}, headers=researcher)
@@ -163,8 +171,9 @@ def test_refusals_say_what_is_wrong_and_change_nothing(
     plain = client.post("/api/sessions", json={}).json()["id"]
     r = client.post(f"/api/sessions/{plain}/questionnaire", json=TLX)
     assert r.status_code == 404 and "no questionnaire" in r.text
-    r = client.post(f"/api/sessions/{plain}/questionnaire", json={**TLX, "effort": 101})
-    assert r.status_code == 422
+    for bad in (101, 38.5, "38", True):
+        r = client.post(f"/api/sessions/{plain}/questionnaire", json={**TLX, "effort": bad})
+        assert r.status_code == 422 and r.json()["detail"][0]["loc"] == ["body", "effort"]
     assert client.get(f"/api/studies/{sid}/results?format=xlsx", headers=researcher).status_code == 422
     assert client.get(f"/api/studies/{sid}/results", headers=researcher).json()["rows"] == []
 

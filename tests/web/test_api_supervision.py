@@ -87,7 +87,7 @@ def test_the_openapi_schema_has_the_bounds(client: TestClient) -> None:
     assert (create_props["confirm_below"]["minimum"], create_props["confirm_below"]["maximum"]) == (0.0, 1.0)
     assert create_props["countdown_policy"]["$ref"].endswith("CountdownPolicy")
     assert schemas["CountdownPolicy"]["enum"] == ["fixed", "scaled"]
-    guard = schemas["GuardIn"]["properties"]
+    guard = schemas["GuardSettings"]["properties"]
     assert guard["pause_after_timeouts"]["minimum"] == 0 and guard["window"]["minimum"] == 1
     assert {"window_s", "requires_confirmation", "warnings"} <= set(schemas["ProposalOut"]["properties"])
     assert {"excluded", "exclusion_reason", "window_s"} <= set(schemas["StepOut"]["properties"])

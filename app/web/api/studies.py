@@ -165,7 +165,7 @@ def start_next_session(study_id: str, code: str, user: UserDep, studies: Studies
 def answer_questionnaire(session_id: str, body: QuestionnaireIn, studies: StudiesDep) -> Response:
     """The raw NASA-TLX of an ended study session (409 before it has ended, or twice)."""
     with study_errors():
-        answer = studies.answer(session_id, body.model_dump())
+        answer = studies.answer(session_id, body.scales())
     out = QuestionnaireOut(
         session_id=answer.session_id,
         scales=answer.scales,
