@@ -202,6 +202,7 @@ def _persist(store, result, pretrained: str | None) -> None:
 
     from app.domain import SessionSpec
     from app.live.session import proposal_id_for
+    from app.sessions.coaching import expert_action
 
     s = result.spec
     named = s.profile.name in PAPER_CHILDREN
@@ -221,7 +222,7 @@ def _persist(store, result, pretrained: str | None) -> None:
     )
     info = store.create_session(spec)
     records = [replace(r, proposal_id=proposal_id_for(info.id, r.step)) for r in result.records]
-    store.append_steps(info.id, records)
+    store.append_steps(info.id, records, [expert_action(r.state, info.spec) for r in records])
     store.set_status(info.id, "ended")
 
 

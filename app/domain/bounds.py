@@ -7,9 +7,9 @@ the schema says are one thing. pydantic is the one checker: the domain holds its
 its models (``docs/architecture.md``).
 
 Numbers and flags are strict (``Strict()`` in their type): ``"7"`` and ``true`` are not numbers,
-``1`` and ``"yes"`` are not flags, ``NaN`` and ``Infinity`` are refused; a form's text is read as
-its field's type says (pydantic's strings mode). A whole number may be written ``7.0`` (JSON Schema
-counts it an integer; :data:`WHOLE`).
+``1`` and ``"yes"`` are not flags, ``7.0`` is not an integer, ``NaN`` and ``Infinity`` are refused;
+a form's text is read as its field's type says (pydantic's strings mode). Only a study file's
+counts take a whole number written ``7.0`` (:data:`WHOLE`), as they always have.
 """
 
 from __future__ import annotations
@@ -46,7 +46,8 @@ def _whole(value: Any) -> Any:
 
 
 WHOLE = BeforeValidator(_whole)
-"""Put last in an integer's ``Annotated`` (after its bounds): ``7.0`` is taken as ``7``."""
+"""Put last in an integer's ``Annotated`` (after its bounds): ``7.0`` is taken as ``7`` (a study
+file's counts; a session's settings and the NASA-TLX's answers are strict integers)."""
 
 
 def _paper_child(value: ProfileName) -> ProfileName:
@@ -71,7 +72,7 @@ PaperChild = Annotated[
     WithJsonSchema({"type": "string", "enum": [p.value for p in PAPER_CHILDREN]}),
 ]
 """One of the paper's children by name (``high``, ``asymmetric``, ``low``; not ``custom``)."""
-TlxScale = Annotated[int, Strict(), Field(ge=TLX_MIN, le=TLX_MAX), WHOLE]
+TlxScale = Annotated[int, Strict(), Field(ge=TLX_MIN, le=TLX_MAX)]
 """One NASA-TLX subscale's answer: a whole number from 0 to 100."""
 
 

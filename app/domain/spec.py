@@ -15,7 +15,7 @@ from typing import Annotated, Any
 
 from pydantic import ConfigDict, Field, Strict, TypeAdapter, ValidationError
 
-from app.domain.bounds import WHOLE, Flag, Name, PaperChild, Seconds, Share, first_problem
+from app.domain.bounds import Flag, Name, PaperChild, Seconds, Share, first_problem
 from app.domain.vocabulary import (
     PAPER_CHILDREN,
     SCALED_MAX_S,
@@ -33,7 +33,7 @@ from app.domain.vocabulary import (
 _CHECKED = ConfigDict(revalidate_instances="always", use_attribute_docstrings=True)
 
 #: A count of the attention guard's (0 turns its rule off).
-Count = Annotated[int, Strict(), Field(ge=0, le=1000), WHOLE]
+Count = Annotated[int, Strict(), Field(ge=0, le=1000)]
 
 
 class InvalidSpec(ValueError):
@@ -47,7 +47,7 @@ class GuardSettings:
 
     __pydantic_config__ = ConfigDict(**_CHECKED, extra="forbid")
 
-    window: Annotated[int, Strict(), Field(ge=1, le=1000), WHOLE] = 20
+    window: Annotated[int, Strict(), Field(ge=1, le=1000)] = 20
     """Decided proposals in the rolling figures."""
     pause_after_timeouts: Count = 10
     """After this many time-outs in a row the session pauses itself (0: never)."""
@@ -102,7 +102,7 @@ class SessionSpec:
     """Who proposes: ``sparc``, ``paper`` (the paper's learner) or ``random`` (``docs/learners.md``)."""
     learner_config: dict[str, Any] = field(default_factory=dict)
     """Overrides of the learner's config dataclass (JSON values)."""
-    seed: Annotated[int, Strict(), Field(ge=0, lt=SEED_LIMIT), WHOLE] = 0
+    seed: Annotated[int, Strict(), Field(ge=0, lt=SEED_LIMIT)] = 0
     """Seeds the child's reset and the learner."""
     countdown_s: Seconds | None = 3.0
     """The supervisor's window per proposal (s); null: wait for an explicit decision."""
@@ -128,7 +128,7 @@ class SessionSpec:
     coach: Flag = False
     """Coach mode: after each step the live page says what the expert (the simulated child's own
     rule) would have done and why (``docs/coaching.md``); off, it shows nothing of the expert."""
-    change_at: Annotated[int, Strict(), Field(ge=1, lt=SEED_LIMIT), WHOLE] | None = None
+    change_at: Annotated[int, Strict(), Field(ge=1, lt=SEED_LIMIT)] | None = None
     """From this step on (0-based) the simulated child is ``change_to`` (``docs/child-model.md``);
     null: it never changes. Give both or neither."""
     change_to: PaperChild | None = None
@@ -163,8 +163,7 @@ class SessionSpec:
         return None if self.change_to is None else PAPER_CHILDREN[self.change_to]
 
     def validate(self) -> SessionSpec:
-        """The spec, checked: :class:`InvalidSpec` names the first bad setting (a whole number
-        given as ``7.0`` comes back as ``7``)."""
+        """The spec, checked: :class:`InvalidSpec` names the first bad setting."""
         try:
             checked = _adapter().validate_python(self)
         except ValidationError as exc:

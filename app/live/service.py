@@ -45,6 +45,7 @@ from app.live.session import Exclusion, LiveSession, Outcome, PendingProposal, j
 from app.live.snapshot import Snapshot
 from app.live.timer import DeadlineTimer
 from app.sessions.build import prior_sessions, start_session
+from app.sessions.coaching import expert_action
 from app.sessions.model_files import ModelShelf
 from app.store import InvalidSpec, SessionInfo, StepNotRun, StorageUnavailable, Store, StoreError
 
@@ -386,7 +387,10 @@ class LiveService:
         record, next_proposal = live.execute(answer, decided_at, decided_by)
         try:
             # The step and the proposal that follows it (id and deadline) are one transaction.
-            info = self.store.append_step(live.id, record, next_pending=next_proposal, known=live.stored)
+            expert = expert_action(record.state, live.info.spec)
+            info = self.store.append_step(
+                live.id, record, expert=expert, next_pending=next_proposal, known=live.stored
+            )
         except Exception:
             # The interaction has moved on without the commit: rebuild it from the log next time.
             self.registry.evict(live)

@@ -84,8 +84,8 @@ def _with_expert(
     state = [names.index(n) for n in STATE_NAMES]
     experts = expert_actions(spec, [[row[i] for i in state] for row in rows], stored[: len(rows)])
     out = []
-    for stored, expert in zip(rows, experts, strict=True):
-        row = list(stored)
+    for values, expert in zip(rows, experts, strict=True):
+        row = list(values)
         row[at["expert_action"]] = int(expert)
         judged = quality_of(Action(row[at["proposed_action"]]), Action(row[at["executed_action"]]), expert)
         out.append((*row, judged.value))

@@ -183,8 +183,9 @@ class StepModel(Base):
     excluded_at: Mapped[datetime | None] = mapped_column(UTCDateTime())
     excluded_before_step: Mapped[int | None] = mapped_column(Integer())
     expert_action: Mapped[int | None] = mapped_column(SmallInteger())
-    """What the expert (the child's own rule) would have done on the state shown; ``None``: a step
-    stored before coaching (the store derives it on read: ``Store.expert_actions``)."""
+    """What the expert (the child's own rule) would have done on the state shown, as the sessions
+    layer computed it; ``None``: not given (a step stored before coaching), derived on read by
+    ``app.sessions.coaching.expert_actions``."""
 
 
 class CheckpointModel(Base):

@@ -108,9 +108,7 @@ State = Annotated[StateOut, BeforeValidator(_keyed(STATE_NAMES))]
 
 #: The settings the API takes and shows one by one; the child's three are one object (``child``),
 #: the name is the session's own, and the learner's config and its schedule are set by the code.
-SETTINGS = tuple(
-    name for name in REQUEST_SETTINGS if name not in ("child", "name", "learner_config", "deferred_rounds")
-)
+SETTINGS = tuple(name for name in REQUEST_SETTINGS if name not in ("child", "name", "learner_config"))
 _HINTS = get_type_hints(SessionSpec, include_extras=True)
 _DEFAULTS = {f.name: f for f in fields(SessionSpec)}
 _DESCRIPTIONS = {

@@ -1,5 +1,6 @@
-"""Storage of coaching: coach mode per session, the expert's choice per step (stored; derived for
-steps stored before), and the export's ``decision_quality`` column."""
+"""Storage of coaching: coach mode per session, the expert's choice per step (stored as the
+sessions layer gives it; derived by it for steps stored without), and the export's
+``decision_quality`` column."""
 
 from __future__ import annotations
 
@@ -12,7 +13,7 @@ import pytest
 from sqlalchemy import text
 
 from app.domain import Action, DecisionQuality, InvalidSpec, SessionSpec
-from app.sessions.coaching import coach, expert_action
+from app.sessions.coaching import coach, expert_action, expert_actions
 from app.sessions.codebook import STEP_COLUMNS
 from app.sessions.export import export_bytes
 from app.store import Store, open_database
@@ -48,7 +49,9 @@ def test_old_steps_get_the_expert_choice_derived_on_read(store: Store) -> None:
     with store.db.writer.begin() as conn:  # as a session stored before 0004 looks
         conn.execute(text("UPDATE steps SET expert_action = NULL WHERE session_id = :id"), {"id": info.id})
     assert store.step_columns(info.id, ["expert_action"]) == [(None,)] * 25
-    assert store.expert_actions(info.id) == [expert_action(r.state, spec) for r in records]
+    assert store.expert_actions(info.id) == [None] * 25  # the store says what it holds
+    derived = expert_actions(spec, [r.state for r in records], store.expert_actions(info.id))
+    assert derived == [expert_action(r.state, spec) for r in records]
     assert [s.quality for s in coach(records, spec, store.expert_actions(info.id))] == [
         s.quality for s in coach(records, spec)
     ]
@@ -98,6 +101,7 @@ def test_a_database_of_0003_upgrades_and_its_sessions_are_coached(tmp_path: Path
     db.upgrade()
     assert store.get_session(info.id).spec.coach is False
     assert store.step_columns(info.id, ["expert_action"]) == [(None,)] * 12
-    assert store.expert_actions(info.id) == [expert_action(r.state, spec) for r in records]
+    derived = expert_actions(spec, [r.state for r in records], store.expert_actions(info.id))
+    assert derived == [expert_action(r.state, spec) for r in records]
     assert store.steps(info.id) == records
     store.close()

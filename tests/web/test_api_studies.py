@@ -119,11 +119,7 @@ def test_the_results_export_opens_in_pandas_with_the_codebooks_types(
     client.post(f"/api/studies/{sid}/participants", json={"username": "dora"}, headers=researcher)
     session = client.post(f"/api/studies/{sid}/participants/P01/next", headers=who).json()
     run_session(client, who, session)
-    # 40.0 is the whole number 40 (JSON Schema's integer): taken as it is.
-    answered = client.post(
-        f"/api/sessions/{session['id']}/questionnaire", json={**TLX, "mental": 40.0}, headers=who
-    )
-    assert answered.status_code == 201 and answered.json()["scales"]["mental"] == 40
+    client.post(f"/api/sessions/{session['id']}/questionnaire", json=TLX, headers=who)
     codebook = client.get(f"/api/studies/{sid}/datapackage.json?format=csv", headers=researcher).json()
     fields = {f["name"]: f["type"] for f in codebook["resources"][0]["schema"]["fields"]}
     csv = client.get(f"/api/studies/{sid}/results?format=csv", headers=researcher)
@@ -150,7 +146,11 @@ def test_refusals_say_what_is_wrong_and_change_nothing(
     assert client.post("/api/studies", json=STUDY).status_code == 403  # a trainee
     bad = {**STUDY, "conditions": [{**STUDY["conditions"][0], "learner": "oracle"}]}
     r = client.post("/api/studies", json=bad, headers=researcher)
-    assert r.status_code == 422 and r.json()["detail"][0]["loc"] == ["body", "conditions", 0, "learner"]
+    # The schema's own refusal: where (the condition's learner), what was given and what may be.
+    assert r.status_code == 422
+    (problem,) = r.json()["detail"]
+    assert problem["loc"] == ["body", "conditions", 0, "learner"] and problem["input"] == "oracle"
+    assert "'sparc'" in problem["msg"] and "'wizard'" in problem["msg"]
     r = client.post("/api/studies", json={**STUDY, "conditions": []}, headers=researcher)
     assert r.status_code == 422
     # What the schema cannot say is said by the study's own check, in words.
@@ -171,7 +171,7 @@ def test_refusals_say_what_is_wrong_and_change_nothing(
     plain = client.post("/api/sessions", json={}).json()["id"]
     r = client.post(f"/api/sessions/{plain}/questionnaire", json=TLX)
     assert r.status_code == 404 and "no questionnaire" in r.text
-    for bad in (101, 38.5, "38", True):
+    for bad in (101, 38.5, 40.0, "38", True):
         r = client.post(f"/api/sessions/{plain}/questionnaire", json={**TLX, "effort": bad})
         assert r.status_code == 422 and r.json()["detail"][0]["loc"] == ["body", "effort"]
     assert client.get(f"/api/studies/{sid}/results?format=xlsx", headers=researcher).status_code == 422

@@ -138,7 +138,7 @@ def test_non_finite_numbers_are_422_not_500(client: TestClient, raw: str, field:
 
 @pytest.mark.parametrize(
     "body",
-    [{"seed": "7"}, {"seed": True}, {"seed": 7.5}, {"countdown_s": True}, {"countdown_s": "3"}],
+    [{"seed": "7"}, {"seed": True}, {"seed": 7.0}, {"countdown_s": True}, {"countdown_s": "3"}],
 )
 def test_numbers_must_be_numbers(client: TestClient, body: dict[str, Any]) -> None:
     r = client.post("/api/sessions", json={"learner": "random", **body})
@@ -146,14 +146,6 @@ def test_numbers_must_be_numbers(client: TestClient, body: dict[str, Any]) -> No
     child = {"motivation_threshold": "0.5", "engagement_threshold": 0.5}
     assert client.post("/api/sessions", json={"child": child}).status_code == 422
     assert client.get("/api/sessions").json() == []
-
-
-def test_a_whole_number_may_be_written_with_a_point(client: TestClient) -> None:
-    # JSON Schema counts 7.0 an integer; the server agrees with the schema it serves.
-    r = client.post("/api/sessions", json={"learner": "random", "seed": 7.0, "guard": {"window": 12.0}})
-    assert r.status_code == 201, r.text
-    assert (r.json()["seed"], r.json()["guard"]["window"]) == (7, 12)
-    assert isinstance(r.json()["seed"], int)
 
 
 def test_decisions_have_strict_types_and_canonical_proposal_ids(client: TestClient) -> None:
