@@ -4,12 +4,15 @@ from __future__ import annotations
 
 from datetime import UTC, datetime
 from pathlib import Path
-from typing import Annotated, Any
+from typing import TYPE_CHECKING, Annotated
 
 import typer
 
 from app.cli.db import DbOption, open_store
 from app.cli.errors import fail
+
+if TYPE_CHECKING:
+    from app.store import SessionInfo, Store
 
 ProfileOption = Annotated[
     list[str] | None, typer.Option("--profile", help="Only this child profile (repeatable).")
@@ -42,7 +45,7 @@ def parse_when(value: str | None, option: str) -> datetime | None:
 
 
 def choose_sessions(
-    store: Any,
+    store: Store,
     sessions: list[str] | None,
     *,
     profile: list[str] | None,
@@ -50,7 +53,7 @@ def choose_sessions(
     condition: list[str] | None,
     since: str | None,
     until: str | None,
-) -> list[Any]:
+) -> list[SessionInfo]:
     """The sessions named and filtered; an unknown id or an empty choice is an error."""
     from app.sessions.export import select_sessions
     from app.store import StoreError

@@ -15,10 +15,13 @@ import stat
 from dataclasses import asdict, is_dataclass
 from datetime import UTC, datetime
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from app.domain import InvalidSpec, LearnerName
 from app.store import StoreError
+
+if TYPE_CHECKING:
+    from app.learner import Learner
 
 FORMAT = "sparc-model/1"
 #: The largest model file read by default (a trained model of ours is a few hundred KB).
@@ -27,7 +30,7 @@ MAX_MODEL_BYTES = 16 * 1024 * 1024
 MODEL_NAME = re.compile(r"[A-Za-z0-9][A-Za-z0-9._-]{0,99}")
 
 
-def _learner_config(learner: Any) -> dict[str, Any]:
+def _learner_config(learner: Learner) -> dict[str, Any]:
     config = getattr(learner, "config", None)
     if config is None:
         return {}
@@ -53,7 +56,7 @@ def loads(data: bytes, *, what: str = "data") -> Any:
         raise StoreError(f"cannot read {what}: {err}".splitlines()[0]) from err
 
 
-def save_model(learner: Any, path: str | Path, *, metadata: dict[str, Any] | None = None) -> Path:
+def save_model(learner: Learner, path: str | Path, *, metadata: dict[str, Any] | None = None) -> Path:
     """Save ``learner`` (its ``state_dict``, name and config) to ``path``; returns the path."""
     path = Path(path)
     payload = {

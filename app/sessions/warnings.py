@@ -17,12 +17,15 @@ from __future__ import annotations
 
 import math
 from collections.abc import Iterable
-from typing import Any
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from app.domain import N_ACTIONS, DecisionKind, ProposalWarning, WarningReason
 from app.engine import State, StepRecord
+
+if TYPE_CHECKING:
+    from app.learner import Learner
 
 #: Distance (in standard deviations of the inputs) within which an earlier state counts as similar.
 RADIUS = 0.25
@@ -98,7 +101,9 @@ class WarningIndex:
                 self._states[action] = np.concatenate([kept, self._empty(16)], axis=1)
                 self._refs[action] = [refs[i] for i in keep]
 
-    def warnings(self, state: State, action: int, learner: Any = None) -> tuple[ProposalWarning, ...]:
+    def warnings(
+        self, state: State, action: int, learner: Learner | None = None
+    ) -> tuple[ProposalWarning, ...]:
         """The setbacks of ``action`` near ``state``, nearest first (at most ``limit``).
 
         The learner's standardisation is affine per input (``Standardises``), so the distance of
@@ -131,7 +136,7 @@ _UNIT = np.array([[0.0, 0.0, 0.0], [1.0, 1.0, 1.0]])
 _UNIFORM_SCALE = np.full(3, 1.0 / UNIFORM_SD)
 
 
-def _scale(learner: Any) -> np.ndarray:
+def _scale(learner: Learner | None) -> np.ndarray:
     """Per input, how much a difference of 1 is in the learner's standardised space."""
     # What ``isinstance(learner, Standardises)`` checks, without the runtime Protocol check's
     # 17-61 us per call on Python 3.11 (this runs for every proposal).
