@@ -48,8 +48,10 @@ router = APIRouter(include_in_schema=False, dependencies=[Depends(page_user), al
 HOME_SESSIONS = 50
 
 
-#: The new-session form's inputs that are fields of the API's body as they are.
-FORM_SETTINGS = ("name", "learner", "seed", "countdown_s", "pretrained")
+#: The API body's fields the new-session form says its own way: the child (a profile and two
+#: thresholds), coach mode (a box that is there or not) and who decides (a person). Every other
+#: field of the body is an input of the same name, when the form has it.
+FORM_OWN = ("child", "coach", "supervisor_kind")
 
 
 def form_body(form: dict[str, str]) -> SessionCreate:
@@ -59,7 +61,11 @@ def form_body(form: dict[str, str]) -> SessionCreate:
     number for a number's field); a blank input is left out, so the field takes its default.
     """
     given = {name: text.strip() for name, text in form.items() if text.strip()}
-    body: dict[str, Any] = {name: given[name] for name in FORM_SETTINGS if name in given}
+    body: dict[str, Any] = {
+        name: text
+        for name, text in given.items()
+        if name in SessionCreate.model_fields and name not in FORM_OWN
+    }
     body["supervisor_kind"] = "person"
     profile = given.get("profile", "high")
     if profile == "custom":

@@ -72,6 +72,9 @@ class ParticipantPage(View):
     error: str
     """Why the last answer was refused ("" when it was not)."""
     scales: tuple[tuple[str, str, str], ...] = SCALES
+    tlx_min: int = TLX_MIN
+    """A scale's lowest answer (the form's range is the vocabulary's)."""
+    tlx_max: int = TLX_MAX
 
 
 @dataclass(frozen=True, slots=True)

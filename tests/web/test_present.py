@@ -181,3 +181,23 @@ def test_export_files_are_named_after_the_session_and_its_date() -> None:
     assert export_filename(info(), "csv") == "trainee-3-first-try-2027-01-15.csv"
     assert export_filename(info(name="Zoë & Ada"), "parquet") == "zoe-ada-2027-01-15.parquet"
     assert export_filename(info(name="✓✓"), "jsonl") == "session-2027-01-15.jsonl"
+
+
+def test_the_form_is_read_as_the_api_body_says() -> None:
+    form = {"name": "  Morning  ", "profile": "low", "seed": "7", "countdown_s": "2.5", "csrf": "x"}
+    spec = form_body(form).spec(3.0)
+    assert (spec.name, spec.profile.value, spec.seed, spec.countdown_s) == ("Morning", "low", 7, 2.5)
+    assert spec.supervisor_kind.value == "person" and spec.coach is False
+    # Who decides is the form's own say; any other field of the body is an input of its name.
+    more = {**form, "supervisor_kind": "script", "countdown_policy": "scaled", "confirm_below": "0.4"}
+    spec = form_body(more).spec(3.0)
+    assert spec.supervisor_kind.value == "person"
+    assert (spec.countdown_policy.value, spec.confirm_below) == ("scaled", 0.4)
+    assert form_body({**form, "no_countdown": "on"}).spec(3.0).countdown_s is None
+    assert form_body({"countdown_s": ""}).spec(4.0).countdown_s == 4.0  # blank: the server's
+    assert form_body({"coach_shown": "1", "coach": "on"}).spec(None).coach is True
+    assert form_body({"coach_shown": "1"}).spec(None, default_coach=True).coach is False
+    custom = form_body({"profile": "custom", "motivation_threshold": "0.3", "engagement_threshold": "0.8"})
+    assert custom.spec(None).thresholds == (0.3, 0.8)
+    with pytest.raises(ValidationError):
+        form_body({**form, "seed": "7.5"})  # a whole number, as the API's
