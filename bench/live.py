@@ -632,6 +632,7 @@ def baseline(learner: str, decisions: int, folder: Path) -> Baseline:
 
     from app.domain import SessionSpec
     from app.sessions.build import start_session
+    from app.sessions.coaching import expert_action
     from app.store import Pending, Store, open_database
     from app.supervisor import ScriptedSupervisor
 
@@ -659,7 +660,7 @@ def baseline(learner: str, decisions: int, folder: Path) -> Baseline:
                 proposed_at=proposed_at,
                 decided_at=datetime.now(UTC),
             )
-            store.append_step(info.id, record)
+            store.append_step(info.id, record, expert=expert_action(record.state, spec))
             interaction.propose()
             if with_pending:
                 nxt = Pending(

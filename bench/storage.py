@@ -32,6 +32,7 @@ from sqlalchemy import event
 from app.domain import SessionSpec
 from app.engine import run
 from app.learner import make_learner
+from app.sessions.coaching import expert_action
 from app.sessions.export import FORMATS, select_sessions, write_export
 from app.sim import ChildEnv
 from app.store import Store, open_database
@@ -62,8 +63,9 @@ def bench_commits(store: Store, decisions: int) -> dict[str, float]:
             deadline=proposed + timedelta(seconds=3),
             decided_at=proposed + timedelta(seconds=1),
         )
+        expert = expert_action(record.state, info.spec)  # the live layer's part, not the commit's
         start = time.perf_counter()
-        store.append_step(info.id, timed)
+        store.append_step(info.id, timed, expert=expert)
         times.append((time.perf_counter() - start) * 1000)
     return {
         "median": statistics.median(times),
