@@ -103,6 +103,16 @@ def test_the_child_the_learners_and_the_supervisors_know_nothing_of_each_other()
         assert others == set(), f"{name} imports {others}"
 
 
+def test_storage_is_sql_only() -> None:
+    # The store keeps what the layers above hand it (the expert's choice included: the sessions
+    # layer computes it); it applies no rule of the child's, the learners' or the supervisors'.
+    for name, tree in modules().items():
+        if owner(name, ("app.store",)) is None:
+            continue
+        used = {owner(i, ALL) for i in imports(tree) if i.startswith("app.")} - {None}
+        assert used <= {"app.domain", "app.engine", "app.store"}, f"{name} imports {used}"
+
+
 def test_only_the_web_layer_uses_the_web_framework() -> None:
     for name, tree in modules().items():
         if owner(name, WEB_LAYER):

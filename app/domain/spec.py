@@ -3,8 +3,10 @@ guard's settings it carries.
 
 This is the one declaration of each setting: its type and bound (``app.domain.bounds``), its
 default and its description (the docstring under it). :meth:`SessionSpec.validate` checks them
-with pydantic; the JSON API's request and response models, the new-session form, the study file's
-conditions and the database's columns are derived from these fields, not written again.
+with pydantic; the JSON API's request and response models, the new-session form and the study
+file's conditions are derived from these fields, not written again. The store reads and writes a
+session's row by these fields' names; the columns' SQL types are the store's own
+(``app/store/models.py``: storage is SQL only).
 """
 
 from __future__ import annotations
