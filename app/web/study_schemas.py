@@ -61,7 +61,12 @@ class StudyCreate(BaseModel):
     model_config = ConfigDict(extra="forbid")
 
     name: Name
-    protocol: str = Field("", max_length=MAX_PROTOCOL, description="the instructions shown to participants")
+    # Its bound (MAX_PROTOCOL characters) is the study's own check, said in words, and not the
+    # schema's: a client that counts UTF-16 code units (a surrogate pair as two) would read a
+    # maxLength otherwise than the server, which counts characters.
+    protocol: str = Field(
+        "", description=f"the instructions shown to participants (at most {MAX_PROTOCOL:,} characters)"
+    )
     participants: Annotated[int, Strict(), Field(ge=1, le=MAX_PARTICIPANTS), WHOLE] = Field(
         12, description="how many participants the study enrols"
     )
