@@ -95,6 +95,29 @@ def test_the_openapi_schema_has_the_bounds(client: TestClient) -> None:
     assert "post" in client.get("/openapi.json").json()["paths"][path]
 
 
+def test_every_setting_of_a_new_session_says_its_bounds_and_what_it_is(client: TestClient) -> None:
+    # The settings are SessionSpec's fields (issue 28): one added there comes here with its bound
+    # and its docstring, or this fails.
+    schemas = client.get("/openapi.json").json()["components"]["schemas"]
+    numbers = []
+    for model in ("SessionCreate", "GuardSettings", "ChildThresholds"):
+        for name, prop in schemas[model]["properties"].items():
+            for option in prop.get("anyOf", [prop]):
+                if option.get("type") in ("number", "integer"):
+                    numbers.append(name)
+                    assert {"minimum", "exclusiveMinimum"} & set(option), f"{model}.{name}: no lower bound"
+                    assert {"maximum", "exclusiveMaximum"} & set(option), f"{model}.{name}: no upper bound"
+    assert {"seed", "countdown_s", "confirm_below", "window", "motivation_threshold"} <= set(numbers)
+    for name, prop in schemas["SessionCreate"]["properties"].items():
+        assert prop.get("description"), f"SessionCreate.{name} says nothing of what it is"
+    # And each number of the body is strict: its text is refused, naming it, and nothing is made.
+    body = schemas["SessionCreate"]["properties"]
+    for name in (n for n in numbers if n in body):
+        r = client.post("/api/sessions", json={"learner": "random", name: "1"})
+        assert r.status_code == 422 and r.json()["detail"][0]["loc"][:2] == ["body", name], name
+    assert client.get("/api/sessions").json() == []
+
+
 def test_a_proposal_that_requires_confirmation_has_no_deadline(client: TestClient, clock: FakeClock) -> None:
     s = create(client, confirm_below=0.5)  # the random learner is 1/3 sure
     p = proposal(client, s["id"])
