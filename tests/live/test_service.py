@@ -13,6 +13,7 @@ from app.domain import Action
 from app.live.clock import FakeClock, SystemClock
 from app.live.errors import Conflict, InvalidRequest, TooLate
 from app.live.service import LiveService
+from app.sessions.coaching import expert_action
 from app.store import SessionNotFound
 from tests.live.conftest import spec
 
@@ -49,6 +50,16 @@ def test_accept_and_override(live: LiveService) -> None:
     info = live.get(sid)
     assert (info.step_count, info.interventions) == (2, 1)
     assert [r.decision for r in live.store.steps(sid)] == ["accepted", "overridden"]
+
+
+def test_each_step_is_stored_with_the_experts_choice(live: LiveService) -> None:
+    # The live layer gives the store the expert's choice (coaching.expert_action); the store keeps it.
+    sid = live.create(spec(profile="asymmetric")).id
+    for i in range(12):
+        p = live.proposal(sid)
+        live.decide(sid, p.proposal_id, None if i % 3 else OTHER[p.action])
+    records, info = live.store.steps(sid), live.get(sid)
+    assert live.store.expert_actions(sid) == [expert_action(r.state, info.spec) for r in records]
 
 
 def test_explicit_proposed_action_is_an_acceptance(live: LiveService) -> None:
