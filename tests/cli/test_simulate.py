@@ -129,6 +129,7 @@ def test_console_script_prints_no_traceback(tmp_path: Path):
 
 def test_simulate_stores_each_run_as_a_session_that_replays(tmp_path: Path):
     from app.sessions.build import resume_interaction
+    from app.sessions.coaching import expert_action
     from app.store import Store, open_database
 
     url = f"sqlite:///{tmp_path / 'runs.db'}"
@@ -158,6 +159,9 @@ def test_simulate_stores_each_run_as_a_session_that_replays(tmp_path: Path):
         # The stored settings and seed rebuild each run exactly: replaying its log never diverges.
         for s in sessions:
             assert resume_interaction(store, s.id).step_index == 25
+            # Each step is stored with the expert's choice (the store is handed it, as data).
+            expected = [expert_action(r.state, s.spec) for r in store.steps(s.id)]
+            assert store.expert_actions(s.id) == expected
     finally:
         db.dispose()
 
