@@ -107,7 +107,8 @@ State = Annotated[StateOut, BeforeValidator(_keyed(STATE_NAMES))]
 # -- a session's settings, as SessionSpec declares them ----------------------------------------
 
 #: The settings the API takes and shows one by one; the child's three are one object (``child``),
-#: the name is the session's own, and the learner's config and its schedule are set by the code.
+#: the name is the session's own (a request may leave it out), and the learner's config is set by
+#: the code, not by a request.
 SETTINGS = tuple(name for name in REQUEST_SETTINGS if name not in ("child", "name", "learner_config"))
 _HINTS = get_type_hints(SessionSpec, include_extras=True)
 _DEFAULTS = {f.name: f for f in fields(SessionSpec)}
