@@ -34,6 +34,10 @@ def sources(root: Path = APP) -> dict[str, tuple[Path, ast.Module]]:
     return out
 
 
+def ours(module: str) -> bool:
+    return module == "app" or module.startswith("app.")
+
+
 def private(name: str) -> bool:
     return name.startswith("_") and not (name.startswith("__") and name.endswith("__"))
 
@@ -59,7 +63,7 @@ def private_imports(root: Path = APP) -> Iterator[str]:
         for node in ast.walk(tree):
             if isinstance(node, ast.Import):
                 for a in node.names:
-                    if not a.name.startswith("app"):
+                    if not ours(a.name):
                         continue
                     if any(private(part) for part in a.name.split(".")):
                         yield f"{where}:{node.lineno}: import {a.name}"
@@ -69,7 +73,7 @@ def private_imports(root: Path = APP) -> Iterator[str]:
                         modules[a.name.split(".")[0]] = a.name.split(".")[0]
             elif isinstance(node, ast.ImportFrom):
                 source = absolute(module, node, is_package)
-                if not source.startswith("app") or source == module:
+                if not ours(source) or source == module:
                     continue
                 for a in node.names:
                     if private(a.name) or any(private(part) for part in source.split(".")):
