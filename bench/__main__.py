@@ -92,7 +92,7 @@ The server profile uses py-spy (`.venv/bin/pip install py-spy`); without it that
 """
 
 
-def _marker(name: str) -> tuple[str, str]:
+def marker(name: str) -> tuple[str, str]:
     return f"<!-- bench:{name} -->", f"<!-- /bench:{name} -->"
 
 
@@ -100,7 +100,7 @@ def render(existing: str | None, bodies: dict[str, str]) -> str:
     """The report with ``bodies`` put between their markers; everything else of ``existing`` kept."""
     text = existing if existing and existing.strip() else _skeleton()
     for name, body in bodies.items():
-        start, end = _marker(name)
+        start, end = marker(name)
         block = f"{start}\n{body.strip()}\n{end}"
         pattern = re.compile(re.escape(start) + r".*?" + re.escape(end), re.S)
         if pattern.search(text):
@@ -111,9 +111,9 @@ def render(existing: str | None, bodies: dict[str, str]) -> str:
 
 
 def _skeleton() -> str:
-    parts = [HEADER, "## The machine", "", "\n".join(_marker("machine")), ""]
+    parts = [HEADER, "## The machine", "", "\n".join(marker("machine")), ""]
     for name in SECTIONS:
-        parts += [f"## {TITLES[name]}", "", "\n".join(_marker(name)), ""]
+        parts += [f"## {TITLES[name]}", "", "\n".join(marker(name)), ""]
     return "\n".join(parts)
 
 
@@ -126,7 +126,7 @@ time stolen by the hypervisor while it ran (``bench.common.stolen_percent``); ``
 from before each existed."""
 
 
-def _machine_section(ran: Ran) -> str:
+def machine_section(ran: Ran) -> str:
     info = machine_info()
     info.pop("commit", None)  # per part below: parts may be measured at different commits
     text = table(("", ""), list(info.items()), "ll")
@@ -251,9 +251,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"bench: {name} done in {elapsed:.0f} s", file=sys.stderr, flush=True)
 
     existing = out.read_text() if out.exists() else None
-    previous = _previous_runs(existing)
+    previous = previous_runs(existing)
     previous.update(ran)
-    bodies["machine"] = _machine_section(previous)
+    bodies["machine"] = machine_section(previous)
     text = render(existing, bodies)
     if args.quick:
         text = text.replace(HEADER, HEADER + "\n**A quick run: tiny sizes, the figures mean nothing.**\n", 1)
@@ -262,7 +262,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     return 1 if failed else 0
 
 
-def _previous_runs(existing: str | None) -> Ran:
+def previous_runs(existing: str | None) -> Ran:
     """The when/commit/load rows of parts measured earlier (kept when only some parts rerun)."""
     found: Ran = {}
     if not existing:

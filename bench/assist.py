@@ -177,7 +177,9 @@ def run_task(task: Task) -> Outcome:
     person = PersonSupervisor(rule, seed=task.seed + PERSON_SEED_OFFSET)
     learner = make_learner("sparc", seed=task.seed)
     index = (
-        {_variant(v): WarningIndex(radius=v[1], use=v[2]) for v in WARNING_VARIANTS} if task.warnings else {}
+        {variant_name(v): WarningIndex(radius=v[1], use=v[2]) for v in WARNING_VARIANTS}
+        if task.warnings
+        else {}
     )
     if task.pretrain:
         _pretrain(learner, task, index)
@@ -196,8 +198,8 @@ def run_task(task: Task) -> Outcome:
         counts["asked"] += guard.asking
         state = tuple(float(v) for v in obs)
         for v in WARNING_VARIANTS if task.warnings else ():
-            warned = index[_variant(v)].warnings(state, proposal.action, learner if v[3] else None)
-            out.warned[_variant(v)][i] = bool(warned)
+            warned = index[variant_name(v)].warnings(state, proposal.action, learner if v[3] else None)
+            out.warned[variant_name(v)][i] = bool(warned)
         person.window_s = window
         response = person.respond(obs)
         answer: Decision | None = (
@@ -233,7 +235,7 @@ def run_task(task: Task) -> Outcome:
     return out
 
 
-def _variant(v: tuple[str, float, tuple[int, ...], bool]) -> str:
+def variant_name(v: tuple[str, float, tuple[int, ...], bool]) -> str:
     return f"{v[0]}, radius {v[1]:g}"
 
 

@@ -18,8 +18,8 @@ from bench.assist import (
     WARNING_VARIANTS,
     Outcome,
     Results,
-    _variant,
     mean_window,
+    variant_name,
 )
 from bench.common import Context, fmt, pct, table, verdict
 
@@ -152,7 +152,7 @@ def _warnings_section(r: Results) -> list[str]:
     ]
     rows = []
     for v in WARNING_VARIANTS:
-        name = _variant(v)
+        name = variant_name(v)
         cells: list[Any] = [name]
         for p in PROFILES:
             prec, rec, share = precision_recall([o for o in fixed if o.task.profile == p], name)

@@ -308,7 +308,7 @@ class Connection:
     The load generator's own cost must stay small beside the server's on a 2-core machine:
     ``httpx.AsyncClient`` spent about 2.5 ms of CPU per request here, asyncio's streams (a
     ``readline`` per header) 0.36 ms. This one keeps what arrives in one buffer and parses an
-    answer once its head and body are whole (``_answer``).
+    answer once its head and body are whole (``parse_answer``).
     """
 
     def __init__(self, url: str) -> None:
@@ -384,7 +384,7 @@ class _Answers(asyncio.Protocol):
         if self.waiter is None:
             return
         try:
-            answer = _answer(self.buffer)
+            answer = parse_answer(self.buffer)
         except ValueError as exc:
             self._fail(ConnectionError(f"a malformed answer: {exc}"))
             return
@@ -415,7 +415,7 @@ class _Answers(asyncio.Protocol):
             self.transport.close()
 
 
-def _answer(buffer: bytearray) -> tuple[tuple[int, bytes, bool], int] | None:
+def parse_answer(buffer: bytearray) -> tuple[tuple[int, bytes, bool], int] | None:
     """``((status, body, close), bytes used)`` of the first answer in ``buffer``, ``None`` if not whole."""
     end = buffer.find(b"\r\n\r\n")
     if end < 0:
@@ -827,7 +827,7 @@ def run_load(main: Coroutine[Any, Any, T]) -> T:
         return runner.run(main)
 
 
-def _warm_up(server: Server, learners: Sequence[str]) -> None:
+def warm_up(server: Server, learners: Sequence[str]) -> None:
     # The first session of each learner imports and builds it; keep that out of the figures.
     async def go() -> None:
         for name in learners:
@@ -861,12 +861,12 @@ def run(ctx: Context) -> str:
             sub = folder / f"paced-{i}"
             sub.mkdir()
             with Server(sub) as server:
-                _warm_up(server, [learner])
+                warm_up(server, [learner])
                 paced.append(run_paced(server, n, hz, secs, learner, sample=sample, seed=100 * i))
         sub = folder / "closed"
         sub.mkdir()
         with Server(sub) as server:
-            _warm_up(server, learners)
+            warm_up(server, learners)
             for name in learners:
                 for c in clients_plan:
                     closed.append(run_closed(server, name, c, closed_s, seed=1000 + c))
@@ -880,7 +880,7 @@ def run(ctx: Context) -> str:
         sub = folder / "closed-quiet"
         sub.mkdir()
         with Server(sub, command=quiet_server_command()) as server:
-            _warm_up(server, ["paper"])
+            warm_up(server, ["paper"])
             for c in clients_plan[:2]:
                 quiet = run_closed(server, "paper", c, closed_s, seed=1000 + c, variant="no access log")
                 closed.append(quiet)

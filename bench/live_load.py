@@ -39,13 +39,13 @@ from bench.live import (
     Live,
     Server,
     Trace,
-    _warm_up,
     closed_loop,
     create_sessions,
     paced_load,
     py_spy,
     run_load,
     spy_start,
+    warm_up,
 )
 
 
@@ -233,7 +233,7 @@ def run_scenario(
     if sc.servers > 1:
         return _multi(sc)
     with Server(folder, env=env) as server:
-        _warm_up(server, [sc.learner])
+        warm_up(server, [sc.learner])
         sessions = asyncio.run(create_sessions(server.url, sc.n, sc.learner, seed=7))
         spy_out = folder / "spy.txt"
         start = spy_gil_start if gil else spy_start

@@ -23,7 +23,7 @@ import uuid
 from collections.abc import Iterator
 from pathlib import Path
 
-from bench.live import Server, Trace, _warm_up, closed_loop, create_sessions, run_load
+from bench.live import Server, Trace, closed_loop, create_sessions, run_load, warm_up
 
 PG = os.environ.get("SPARC_BENCH_PG", "postgresql://postgres@127.0.0.1:5432/test")
 
@@ -65,7 +65,7 @@ def closed_trace(
             server.database_url = url
             servers.append(stack.enter_context(server))
         for server in servers:
-            _warm_up(server, [learner])
+            warm_up(server, [learner])
         share = max(1, clients // n_servers)
         groups = [
             asyncio.run(create_sessions(s.url, share, learner, seed=10 * i)) for i, s in enumerate(servers)

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import math
 
-from bench.__main__ import _marker, render
+from bench.__main__ import marker, render
 from bench.common import Summary, fmt, machine_info, pct, table
 
 
@@ -33,7 +33,7 @@ def test_machine_info_names_the_machine() -> None:
 
 def test_render_replaces_only_its_sections_and_keeps_notes() -> None:
     first = render(None, {"workload": "W1", "headless": "H1"})
-    start, end = _marker("workload")
+    start, end = marker("workload")
     assert f"{start}\nW1\n{end}" in first
     edited = first.replace(end, end + "\n\nA note written by hand.", 1)
     second = render(edited, {"workload": "W2"})
@@ -45,25 +45,25 @@ def test_render_replaces_only_its_sections_and_keeps_notes() -> None:
 def test_the_runs_table_keeps_earlier_rows_with_and_without_a_host_probe() -> None:
     """Rows written before the probe or the stolen share existed read back without them; new rows
     carry theirs; all survive a rerun of another part unchanged."""
-    from bench.__main__ import _machine_section, _previous_runs
+    from bench.__main__ import machine_section, previous_runs
     from bench.common import cpu_ticks, host_probe_ms, stolen_percent
 
     old = "| live | 2026-12-13 08:03 | `fee716c` | 0.32 → 1.35 |"
     probed = "| load | 2026-12-23 14:22 | `d9c5195` | 1.00 → 1.90 | 72 → 80 ms |"
     new = "| storage | 2026-12-23 19:12 | `6e6a440` | 1.42 → 1.59 | 21 → 36 ms | 12.8 % |"
-    runs = _previous_runs(f"text\n{old}\n{probed}\n{new}\nmore")
+    runs = previous_runs(f"text\n{old}\n{probed}\n{new}\nmore")
     assert runs == {
         "live": ("2026-12-13 08:03", "fee716c", 0.32, 1.35, None, None, None),
         "load": ("2026-12-23 14:22", "d9c5195", 1.0, 1.9, 72.0, 80.0, None),
         "storage": ("2026-12-23 19:12", "6e6a440", 1.42, 1.59, 21.0, 36.0, 12.8),
     }
-    section = _machine_section(runs)
+    section = machine_section(runs)
     assert "`" not in section  # no commit hashes in the report
     assert "| live | 2026-12-13 08:03 | 0.32 → 1.35 | – | – |" in section
     assert "| load | 2026-12-23 14:22 | 1.00 → 1.90 | 72 → 80 ms | – |" in section
     assert "| storage | 2026-12-23 19:12 | 1.42 → 1.59 | 21 → 36 ms | 12.8 % |" in section
     without_commits = {name: (row[0], "", *row[2:]) for name, row in runs.items()}
-    assert _previous_runs(section) == without_commits
+    assert previous_runs(section) == without_commits
     probe = host_probe_ms()
     assert 0 < probe < 60_000
     before = cpu_ticks()

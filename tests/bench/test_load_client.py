@@ -8,7 +8,7 @@ import json
 
 import pytest
 
-from bench.live import Connection, _answer, run_load
+from bench.live import Connection, parse_answer, run_load
 
 HEAD = b"HTTP/1.1 200 OK\r\ncontent-type: application/json\r\n"
 
@@ -16,8 +16,8 @@ HEAD = b"HTTP/1.1 200 OK\r\ncontent-type: application/json\r\n"
 def test_an_answer_is_parsed_only_once_it_is_whole() -> None:
     whole = HEAD + b'content-length: 7\r\n\r\n{"a":1}' + b"HTTP/1.1 204"
     for cut in range(len(whole) - len(b"HTTP/1.1 204")):
-        assert _answer(bytearray(whole[:cut])) is None
-    answer = _answer(bytearray(whole))
+        assert parse_answer(bytearray(whole[:cut])) is None
+    answer = parse_answer(bytearray(whole))
     assert answer == ((200, b'{"a":1}', False), len(whole) - len(b"HTTP/1.1 204"))
 
 
@@ -25,10 +25,10 @@ def test_a_chunked_answer_and_a_closing_one() -> None:
     chunked = b"HTTP/1.1 409 Conflict\r\nTransfer-Encoding: chunked\r\nConnection: close\r\n\r\n"
     chunked += b'3\r\n{"a\r\n4;x=y\r\n":2}\r\n0\r\n\r\n'
     for cut in range(len(chunked)):
-        assert _answer(bytearray(chunked[:cut])) is None
-    assert _answer(bytearray(chunked)) == ((409, b'{"a":2}', True), len(chunked))
+        assert parse_answer(bytearray(chunked[:cut])) is None
+    assert parse_answer(bytearray(chunked)) == ((409, b'{"a":2}', True), len(chunked))
     with pytest.raises(ValueError):
-        _answer(bytearray(b"HTTP/1.1 200 OK\r\ncontent-length: many\r\n\r\n"))
+        parse_answer(bytearray(b"HTTP/1.1 200 OK\r\ncontent-length: many\r\n\r\n"))
 
 
 def test_requests_on_a_real_socket_in_pieces_and_after_the_server_closed_it() -> None:
