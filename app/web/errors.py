@@ -36,14 +36,18 @@ def _is_page(request: Request) -> bool:
     return not request.url.path.startswith(("/api", "/openapi.json"))
 
 
-def _finite(value: Any) -> Any:
-    """A JSON-safe copy: non-finite floats (``NaN``, ``Infinity``, ``1e400``) become their text."""
+def _json_safe(value: Any) -> Any:
+    """A copy that JSON can write: non-finite floats (``NaN``, ``Infinity``, ``1e400``) become
+    their text, and a text with a lone UTF-16 surrogate (``"\\ud800"`` in a request's JSON, which
+    UTF-8 cannot encode) shows it escaped, as ``\\ud800``."""
     if isinstance(value, float) and not math.isfinite(value):
         return repr(value)
+    if isinstance(value, str):
+        return value.encode("utf-8", "backslashreplace").decode("utf-8")
     if isinstance(value, dict):
-        return {k: _finite(v) for k, v in value.items()}
+        return {_json_safe(k): _json_safe(v) for k, v in value.items()}
     if isinstance(value, list | tuple):
-        return [_finite(v) for v in value]
+        return [_json_safe(v) for v in value]
     return value
 
 
@@ -70,8 +74,8 @@ def _plain(status: int, headers: dict[str, str] | None = None) -> Any:
 
 async def _malformed(_request: Request, exc: Exception) -> Response:
     assert isinstance(exc, RequestValidationError)
-    # FastAPI's own handler echoes the input, and a non-finite float in it made a 500.
-    return _json(422, _finite(jsonable_encoder(exc.errors(), custom_encoder={float: _finite})))
+    # FastAPI's own handler echoes the input: a non-finite float or a lone surrogate in it made a 500.
+    return _json(422, _json_safe(jsonable_encoder(exc.errors(), custom_encoder={float: _json_safe})))
 
 
 async def _not_signed_in(_request: Request, exc: Exception) -> Response:

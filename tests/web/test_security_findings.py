@@ -136,6 +136,37 @@ def test_non_finite_numbers_are_422_not_500(client: TestClient, raw: str, field:
     assert client.get(f"/api/sessions/{sid}").json()["step"] == 0
 
 
+#: A lone UTF-16 surrogate as JSON writes it: valid JSON, but no UTF-8 text (hardening finding 11:
+#: the 422 that echoed it could not be encoded, a 500 on eight routes).
+LONE = "\\ud800"
+
+
+@pytest.mark.parametrize(
+    ("path", "raw"),
+    [
+        ("/api/sessions", f'{{"name": "{LONE}"}}'),
+        ("/api/sessions", f'{{"name": "a", "seed": "{LONE}"}}'),
+        ("/api/sessions", f'{{"name": "a", "{LONE}": 1}}'),
+        ("/api/sessions/{sid}/decisions", f'{{"proposal_id": "{LONE}"}}'),
+        ("/api/sessions/{sid}/decisions", f'{{"proposal_id": "{{sid}}:0", "action": "{LONE}"}}'),
+        ("/api/sessions/{sid}/steps/0/exclude", f'{{"reason": "{LONE}"}}'),
+        ("/api/studies", f'{{"name": "{LONE}"}}'),
+        ("/api/studies/x/participants", f'{{"username": "{LONE}"}}'),
+        ("/api/sessions/{sid}/questionnaire", f'{{"mental": "{LONE}"}}'),
+    ],
+)
+def test_a_lone_surrogate_in_any_text_is_a_4xx_that_names_it_not_a_500(
+    client: TestClient, path: str, raw: str
+) -> None:
+    sid = new_session(client)
+    r = client.post(
+        path.format(sid=sid), content=raw.replace("{sid}", sid), headers={"content-type": "application/json"}
+    )
+    assert 400 <= r.status_code < 500, r.text
+    assert r.json()["detail"]  # a JSON answer that says what is wrong
+    assert client.get(f"/api/sessions/{sid}").json()["step"] == 0  # and nothing changed
+
+
 @pytest.mark.parametrize(
     "body",
     [{"seed": "7"}, {"seed": True}, {"seed": 7.0}, {"countdown_s": True}, {"countdown_s": "3"}],
