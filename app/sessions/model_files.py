@@ -12,6 +12,7 @@ import json
 import os
 import re
 import stat
+import zipfile
 from dataclasses import asdict, is_dataclass
 from datetime import UTC, datetime
 from pathlib import Path
@@ -108,8 +109,28 @@ def read_model_file(path: str | Path, *, max_bytes: int = MAX_MODEL_BYTES, follo
     return data
 
 
-def parse_model(data: bytes, *, what: str) -> tuple[str, dict[str, Any], dict[str, Any], dict[str, Any]]:
-    """``(name, config, state_dict, metadata)`` of a model file's bytes (read with ``weights_only``)."""
+def inflated_bytes(data: bytes) -> int:
+    """What a model file's bytes take once read: ``torch.save`` writes a zip archive, whose members
+    may be compressed (a 1 MB file of deflated zeros held a 1 GiB tensor), so the sum of its
+    members' sizes as the archive declares them (the reader refuses a member that inflates to more
+    than it declares); for anything else, its own length."""
+    try:
+        with zipfile.ZipFile(io.BytesIO(data)) as archive:
+            return sum(member.file_size for member in archive.infolist())
+    except (zipfile.BadZipFile, ValueError, OSError):
+        return len(data)
+
+
+def parse_model(
+    data: bytes, *, what: str, max_bytes: int = MAX_MODEL_BYTES
+) -> tuple[str, dict[str, Any], dict[str, Any], dict[str, Any]]:
+    """``(name, config, state_dict, metadata)`` of a model file's bytes (read with ``weights_only``).
+
+    The cap ``max_bytes`` holds for what the file inflates to (:func:`inflated_bytes`), checked
+    before any tensor is made."""
+    inflated = inflated_bytes(data)
+    if inflated > max_bytes:
+        raise StoreError(f"{what} inflates to {inflated} bytes, more than the {max_bytes} a model may take")
     payload = loads(data, what=f"{what} (not a SPARC Studio model file?)")
     if not isinstance(payload, dict) or payload.get("format") != FORMAT:
         raise StoreError(f"{what} is not a SPARC Studio model file (expected format {FORMAT})")
@@ -127,7 +148,8 @@ def load_model(
     path: str | Path, *, max_bytes: int = MAX_MODEL_BYTES
 ) -> tuple[str, dict[str, Any], dict[str, Any], dict[str, Any]]:
     """``(name, config, state_dict, metadata)`` of a model saved by :func:`save_model`."""
-    return parse_model(read_model_file(path, max_bytes=max_bytes), what=f"the model {str(path)!r}")
+    data = read_model_file(path, max_bytes=max_bytes)
+    return parse_model(data, what=f"the model {str(path)!r}", max_bytes=max_bytes)
 
 
 class ModelShelf:
@@ -170,7 +192,7 @@ class ModelShelf:
 
     def load(self, name: str) -> tuple[str, dict[str, Any], dict[str, Any], dict[str, Any]]:
         """The named model, parsed."""
-        return parse_model(self.read(name), what=f"the model {name!r}")
+        return parse_model(self.read(name), what=f"the model {name!r}", max_bytes=self.max_bytes)
 
     def save(self, name: str, data: bytes) -> str:
         """Keep an uploaded model under ``name`` once it parses as one of ours (never overwrites)."""
@@ -179,7 +201,7 @@ class ModelShelf:
         if len(data) > self.max_bytes:
             raise InvalidSpec(f"the model is larger than {self.max_bytes} bytes")
         try:
-            parse_model(data, what="the uploaded file")
+            parse_model(data, what="the uploaded file", max_bytes=self.max_bytes)
         except StoreError as exc:
             raise InvalidSpec(str(exc)) from None
         target = self.folder / name

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import io
+import zipfile
 from pathlib import Path
 
 import numpy as np
@@ -10,7 +12,7 @@ import pytest
 from app.domain import InvalidSpec, SessionSpec
 from app.learner import make_learner
 from app.sessions.build import build_interaction, resume_interaction, start_session
-from app.sessions.model_files import load_model, save_model
+from app.sessions.model_files import ModelShelf, dumps, inflated_bytes, load_model, save_model
 from app.sessions.retrain import train, training_data
 from app.store import Store, StoreError
 from app.supervisor import ScriptedSupervisor
@@ -38,6 +40,39 @@ def test_load_model_bad_files(tmp_path: Path) -> None:
     junk.write_bytes(b"not a model")
     with pytest.raises(StoreError, match="not a SPARC Studio model"):
         load_model(junk)
+
+
+def _deflated(data: bytes) -> bytes:
+    """The same ``torch.save`` archive with its members deflated (zip's own compression)."""
+    out = io.BytesIO()
+    with zipfile.ZipFile(io.BytesIO(data)) as src, zipfile.ZipFile(out, "w", zipfile.ZIP_DEFLATED) as dst:
+        for member in src.infolist():
+            dst.writestr(member.filename, src.read(member))
+    return out.getvalue()
+
+
+def test_a_model_is_capped_by_what_it_inflates_to_before_any_tensor_is_made(tmp_path: Path) -> None:
+    """Hardening finding 8: a 1 MB upload of deflated zeros held a 1 GiB tensor (2.6 GB at load)."""
+    import torch
+
+    learner = make_learner("paper", seed=3)
+    path = save_model(learner, tmp_path / "p.pt")
+    payload = torch.load(path, weights_only=True)
+    payload["state_dict"]["padding"] = torch.zeros(8 * 1024 * 1024)  # 32 MiB of zeros
+    bomb = _deflated(dumps(payload))
+    cap = 4 * 1024 * 1024
+    assert len(bomb) < cap < inflated_bytes(bomb)  # small on disk, big once read
+    shelf = ModelShelf(tmp_path / "shelf", max_bytes=cap)
+    with pytest.raises(InvalidSpec, match="inflates to"):
+        shelf.save("bomb.pt", bomb)
+    assert shelf.names() == []  # refused: nothing kept
+    (tmp_path / "shelf").mkdir()
+    (tmp_path / "shelf" / "bomb.pt").write_bytes(bomb)  # put there by hand: refused at load too
+    with pytest.raises(StoreError, match="inflates to"):
+        shelf.load("bomb.pt")
+    small = _deflated(path.read_bytes())  # a deflated model within the cap still reads
+    assert inflated_bytes(small) < cap
+    assert shelf.save("small.pt", small) == "small.pt" and shelf.load("small.pt")[0] == "paper"
 
 
 def test_retrain_learns_the_supervisors_rule(store: Store) -> None:
