@@ -66,6 +66,10 @@ class Settings(BaseSettings):
     """Running sessions one person may have at once (pause or end one to start another)."""
     max_running_sessions: int = Field(default=200, ge=1, le=100_000)
     """Running sessions the server keeps at once."""
+    max_streams_per_user: int = Field(default=20, ge=1, le=10_000)
+    """Event streams one person may have open at once (a live page's tab is one; 429 beyond)."""
+    max_streams_per_session: int = Field(default=10, ge=1, le=10_000)
+    """Event streams that may follow one session at once (429 beyond)."""
     idle_pause_s: float | None = Field(default=600.0, ge=1, le=7 * 24 * 3600)
     """A running session with no event stream open and no API call for this long pauses at its next
     time-out, instead of running it (null: never)."""

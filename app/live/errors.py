@@ -19,6 +19,10 @@ class LimitReached(LiveError):
     """Too many running sessions (of one person, or on the server) (HTTP 429); nothing was changed."""
 
 
+class TooManyStreams(LimitReached):
+    """Too many event streams open (of one person, or on one session) (HTTP 429); none was opened."""
+
+
 class NotOwner(Conflict):
     """Another server process drives the session (its lease has not expired) (HTTP 409)."""
 

@@ -28,11 +28,11 @@ from jinja2 import Environment
 from pydantic import BaseModel
 
 from app.domain import Permission
-from app.live.broker import CLOSED, Broker, Event
+from app.live.broker import CLOSED, Event, Subscription
 from app.live.service import LiveService
 from app.live.snapshot import Snapshot
 from app.store import SessionInfo
-from app.web.auth import allow, api_user, page_user
+from app.web.auth import UserDep, allow, api_user, page_user
 from app.web.deps import BrokerDep, LiveDep, TemplatesDep
 from app.web.fragments import LivePage, changes
 from app.web.schemas import (
@@ -59,6 +59,21 @@ page_router = APIRouter(
 async def existing_session(session_id: str, live: LiveDep) -> SessionInfo:
     """The session, or 404 before the stream starts."""
     return await run_in_threadpool(live.get, session_id)
+
+
+async def subscription(
+    session_id: str,
+    _session: Annotated[SessionInfo, Depends(existing_session)],
+    user: UserDep,
+    broker: BrokerDep,
+) -> AsyncIterator[Subscription]:
+    """The stream's subscription, counted as the person's: refused with 429 before the stream
+    starts when they (or the session) have as many as the server allows; closed when it ends."""
+    sub = broker.subscribe(session_id, owner=user.user.username)
+    try:
+        yield sub
+    finally:
+        sub.close()
 
 
 def end_streams(app: object) -> None:
@@ -147,7 +162,7 @@ def page_events(event: Event, env: Environment | None) -> list[ServerSentEvent]:
 
 async def stream(
     live: LiveService,
-    broker: Broker,
+    sub: Subscription,
     session_id: str,
     *,
     first: Callable[[Snapshot, Environment | None], list[ServerSentEvent]] = json_snapshot,
@@ -155,8 +170,9 @@ async def stream(
     last: Callable[[], list[ServerSentEvent]] = list,
     env: Environment | None = None,
 ) -> AsyncIterator[ServerSentEvent]:
-    """Snapshot, then every later event, until the client goes or the server stops (then ``last``)."""
-    sub = broker.subscribe(session_id)  # before the snapshot, so that nothing falls in between
+    """Snapshot, then every later event, until the client goes or the server stops (then ``last``).
+
+    ``sub`` is taken before the snapshot (:func:`subscription`), so that nothing falls in between."""
     try:
         snap = await run_in_threadpool(live.snapshot, session_id)
         for sse in await run_in_threadpool(first, snap, env):
@@ -182,12 +198,11 @@ async def stream(
 )
 async def follow_events(
     session_id: str,
-    _session: Annotated[SessionInfo, Depends(existing_session)],
+    sub: Annotated[Subscription, Depends(subscription)],
     live: LiveDep,
-    broker: BrokerDep,
 ) -> AsyncIterator[ServerSentEvent]:
     """``text/event-stream``: ``snapshot`` first, then ``step``, ``proposal`` and ``status``."""
-    async for event in stream(live, broker, session_id):
+    async for event in stream(live, sub, session_id):
         yield event
 
 
@@ -195,9 +210,8 @@ async def follow_events(
 async def page_stream(
     request: Request,
     session_id: str,
-    _session: Annotated[SessionInfo, Depends(existing_session)],
+    sub: Annotated[Subscription, Depends(subscription)],
     live: LiveDep,
-    broker: BrokerDep,
     templates: TemplatesDep,
 ) -> AsyncIterator[ServerSentEvent]:
     """The live page's stream: HTML fragments named after the parts of the page they replace."""
@@ -207,6 +221,6 @@ async def page_stream(
         return [STOPPING] if getattr(state, "streams_ending", False) else []
 
     async for event in stream(
-        live, broker, session_id, first=page_snapshot, each=page_events, last=goodbye, env=templates.env
+        live, sub, session_id, first=page_snapshot, each=page_events, last=goodbye, env=templates.env
     ):
         yield event

@@ -45,7 +45,7 @@ def _start(settings: Settings, clock: Clock | None) -> Services:
         db.upgrade()
     # With leases, other server processes write to this database too: take turns on a SQLite file.
     store = Store(db, shared=settings.lease_s is not None)
-    broker = Broker()
+    broker = Broker(per_owner=settings.max_streams_per_user, per_session=settings.max_streams_per_session)
     clock = clock or SystemClock()
     steps = StudySteps(store)
     # The rules this server's live sessions run by (app/live/policies.py), each one named.

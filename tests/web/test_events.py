@@ -7,6 +7,7 @@ import json
 import os
 import queue
 import threading
+import time
 from collections.abc import Iterator
 from datetime import UTC, datetime
 from pathlib import Path
@@ -219,3 +220,52 @@ def test_an_event_is_serialised_once_for_every_stream() -> None:
     data = json.loads(first.raw_data)
     assert data["seq"] == 4 and data["proposal"]["proposal_id"] == "s:1"
     assert data["proposal"]["deadline"] is None and data["proposal"]["action"] == "waving"
+
+
+def _open(http: httpx.Client, path: str) -> httpx.Response:
+    """An event stream's response, its head read (the body is left to read or to close)."""
+    return http.send(http.build_request("GET", path), stream=True)
+
+
+def test_streams_are_bounded_per_session_and_per_person(
+    settings: Settings, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """Hardening finding 4: one trainee opened 2,100 streams on their own session and the server's
+    other requests waited seconds behind them. Beyond the bounds a stream is 429 before it starts,
+    and a closed stream's place is free again."""
+    bounded = settings.model_copy(update={"max_streams_per_session": 2, "max_streams_per_user": 3})
+    token = add_user(bounded, "tester")
+    monkeypatch.setenv("SPARC_TOKEN", token)
+    server = ServerThread(bounded).start()
+    opened: list[httpx.Response] = []
+    try:
+        with SupervisorClient(server.url) as api:
+            a = api.create_session(learner="random", seed=1)["id"]
+            b = api.create_session(learner="random", seed=2)["id"]
+        with httpx.Client(base_url=server.url, timeout=10, headers=bearer(token)) as http:
+            for path in (f"/api/sessions/{a}/events", f"/sessions/{a}/stream"):  # the API's and the page's
+                opened.append(_open(http, path))
+                assert opened[-1].status_code == 200
+            third = _open(http, f"/api/sessions/{a}/events")
+            assert third.status_code == 429 and "follow this session" in third.read().decode()
+            assert third.headers["retry-after"]
+            opened.append(_open(http, f"/api/sessions/{b}/events"))
+            assert opened[-1].status_code == 200  # another session: the person's third
+            fourth = _open(http, f"/api/sessions/{b}/events")
+            assert fourth.status_code == 429 and "'tester' has 3 event streams open" in fourth.read().decode()
+            assert api_status(http, a) == 200  # the other requests are answered meanwhile
+            opened.pop(0).close()  # one tab closed: its place is free once the server sees it go
+            deadline = time.monotonic() + 10
+            while (again := _open(http, f"/api/sessions/{b}/events")).status_code == 429:
+                again.close()
+                assert time.monotonic() < deadline, "a closed stream's place was never freed"
+                time.sleep(0.05)
+            opened.append(again)
+    finally:
+        for r in opened:
+            r.close()
+        server.stop()
+
+
+def api_status(http: httpx.Client, sid: str) -> int:
+    return http.get(f"/api/sessions/{sid}").status_code
