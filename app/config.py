@@ -82,6 +82,12 @@ class Settings(BaseSettings):
     """Requests whose head is larger are refused (431 or a closed connection)."""
     request_head_timeout_s: float = Field(default=10.0, gt=0, le=300)
     """A connection that has not sent a whole request head after this long is closed (slowloris)."""
+    request_body_timeout_s: float = Field(default=30.0, gt=0, le=3600)
+    """A request whose body has not arrived whole this long after its head: the connection is closed."""
+    max_connections_per_address: int = Field(default=1000, ge=1, le=100_000)
+    """Connections one client address may hold open at once (503 and closed beyond), so that one
+    client cannot take every one of ``max_connections``. Behind a reverse proxy every client has
+    the proxy's address: raise it there, and let the proxy bound its clients."""
     lease_s: float | None = Field(default=None, ge=1, le=3600)
     """Several server processes on one (PostgreSQL) database: each drives the live sessions whose
     lease it holds, renewed every third of this; a dead one's sessions are taken over after it

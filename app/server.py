@@ -18,7 +18,7 @@ import asyncio
 import socket
 import threading
 import time
-from typing import Any, cast
+from typing import Any, ClassVar, cast
 
 import httptools
 import uvicorn
@@ -26,6 +26,10 @@ from uvicorn.protocols.http.httptools_impl import HttpToolsProtocol
 
 from app.config import Settings
 
+#: What a connection beyond its address's share gets before it closes.
+TOO_MANY = (
+    b"HTTP/1.1 503 Service Unavailable\r\ncontent-length: 0\r\nretry-after: 5\r\nconnection: close\r\n\r\n"
+)
 #: What a head too large gets before the connection closes.
 TOO_LARGE = b"HTTP/1.1 431 Request Header Fields Too Large\r\ncontent-length: 0\r\nconnection: close\r\n\r\n"
 
@@ -41,6 +45,12 @@ class HeadGuard(asyncio.Protocol):
 
     max_head_bytes = 16 * 1024
     head_timeout_s = 10.0
+    body_timeout_s = 30.0
+    """A request's body must arrive whole within this long of its head (or the connection closes)."""
+    max_per_address = 1000
+    """Connections one client address may hold open at once; beyond, 503 and closed."""
+    open_by_address: ClassVar[dict[str, int]] = {}
+    """Open connections per client address (each :func:`head_guard` class has its own)."""
 
     def __init__(self, **uvicorn_args: Any) -> None:
         self.inner = HttpToolsProtocol(**uvicorn_args)
@@ -54,15 +64,30 @@ class HeadGuard(asyncio.Protocol):
         """The current head's URL and headers, as the parser finished each."""
         self.too_large = False
         self.timer: asyncio.TimerHandle | None = None
+        self.address: str | None = None
+        """The client's address while its connection is counted in :attr:`open_by_address`."""
 
     # -- the connection, passed on ---------------------------------------------------------------
 
     def connection_made(self, transport: asyncio.BaseTransport) -> None:
         self.transport = cast(asyncio.Transport, transport)  # uvloop's is one without the base class
+        peer = self.transport.get_extra_info("peername")
+        self.address = str(peer[0]) if isinstance(peer, tuple) and peer else None
+        if self.address is not None:
+            held = self.open_by_address.get(self.address, 0)
+            if held >= self.max_per_address:
+                self.address = None  # not counted: refused
+                self.parser = None
+                self.transport.write(TOO_MANY)
+                self.transport.close()
+                return
+            self.open_by_address[self.address] = held + 1
         self.inner.connection_made(self.transport)
         self._start_clock()  # a connection that sends nothing is closed too
 
     def data_received(self, data: bytes) -> None:
+        if self.transport is not None and self.transport.is_closing():
+            return  # refused (too many from its address) or closed by a clock
         if self.parser is not None:
             try:
                 self.parser.feed_data(data)
@@ -82,7 +107,15 @@ class HeadGuard(asyncio.Protocol):
 
     def connection_lost(self, exc: Exception | None) -> None:
         self._stop_watching()
-        self.inner.connection_lost(exc)
+        if self.address is not None:
+            left = self.open_by_address.get(self.address, 1) - 1
+            if left > 0:
+                self.open_by_address[self.address] = left
+            else:
+                self.open_by_address.pop(self.address, None)
+            self.address = None
+        if self.inner.transport is not None:  # it saw the connection (not refused at once)
+            self.inner.connection_lost(exc)
 
     def pause_writing(self) -> None:
         self.inner.pause_writing()
@@ -108,11 +141,14 @@ class HeadGuard(asyncio.Protocol):
         self.too_large = self.too_large or self.part_bytes > self.max_head_bytes
 
     def on_headers_complete(self) -> None:
-        """The head is whole: no bound applies to the rest of the request."""
+        """The head is whole: now its body's clock runs (until :meth:`on_message_complete`)."""
         self.in_head, self.raw_bytes, self.part_bytes = False, 0, 0
-        if self.timer is not None:
-            self.timer.cancel()
-            self.timer = None
+        self._cancel_clock()
+        self.timer = asyncio.get_running_loop().call_later(self.body_timeout_s, self._too_slow)
+
+    def on_message_complete(self) -> None:
+        """The request is whole (a request without a body: right after its head)."""
+        self._cancel_clock()
 
     # -- the clock -------------------------------------------------------------------------------
 
@@ -121,21 +157,33 @@ class HeadGuard(asyncio.Protocol):
             self.timer = asyncio.get_running_loop().call_later(self.head_timeout_s, self._too_slow)
 
     def _too_slow(self) -> None:
+        """A head, or a body, did not arrive whole in time: the connection closes."""
         self.timer = None
-        if self.in_head and self.transport is not None and not self.transport.is_closing():
+        if self.transport is not None and not self.transport.is_closing():
             self.transport.close()
 
-    def _stop_watching(self) -> None:
-        self.parser = None
-        self.in_head = False
+    def _cancel_clock(self) -> None:
         if self.timer is not None:
             self.timer.cancel()
             self.timer = None
 
+    def _stop_watching(self) -> None:
+        self.parser = None
+        self.in_head = False
+        self._cancel_clock()
 
-def head_guard(max_head_bytes: int, head_timeout_s: float) -> type[HeadGuard]:
+
+def head_guard(
+    max_head_bytes: int, head_timeout_s: float, body_timeout_s: float = 30.0, max_per_address: int = 1000
+) -> type[HeadGuard]:
     """:class:`HeadGuard` with these bounds, for uvicorn's ``http`` setting."""
-    bounds = {"max_head_bytes": max_head_bytes, "head_timeout_s": head_timeout_s}
+    bounds = {
+        "max_head_bytes": max_head_bytes,
+        "head_timeout_s": head_timeout_s,
+        "body_timeout_s": body_timeout_s,
+        "max_per_address": max_per_address,
+        "open_by_address": {},
+    }
     return type("HeadGuard", (HeadGuard,), bounds)
 
 
@@ -155,7 +203,12 @@ def uvicorn_config(
         host=host or settings.host,
         port=settings.port if port is None else port,
         log_level=log_level,
-        http=head_guard(settings.max_header_bytes, settings.request_head_timeout_s),
+        http=head_guard(
+            settings.max_header_bytes,
+            settings.request_head_timeout_s,
+            settings.request_body_timeout_s,
+            settings.max_connections_per_address,
+        ),
         loop="auto",  # uvloop where it is installed (not on Windows), else asyncio
         timeout_keep_alive=max(1, round(settings.keep_alive_s)),
         limit_concurrency=settings.max_connections,

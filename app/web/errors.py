@@ -203,7 +203,11 @@ class BodySizeLimit:
         await self.app(scope, limited_receive, guarded_send)
 
     async def _refuse(self, send: Send, limit: int) -> None:
-        await send_json(send, 413, f"request body too large: at most {limit} bytes")
+        # The body is left unread, so the connection ends with the answer: the next request on it
+        # would start inside this body (a keep-alive client then got 431 for its next request).
+        await send_json(
+            send, 413, f"request body too large: at most {limit} bytes", ((b"connection", b"close"),)
+        )
 
 
 async def send_json(

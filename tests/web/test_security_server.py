@@ -10,9 +10,11 @@ from __future__ import annotations
 
 import shutil
 import socket
+import time
 from collections.abc import Iterator
 from pathlib import Path
 
+import httpx
 import pytest
 from sqlalchemy import event
 
@@ -183,3 +185,81 @@ def test_the_head_clock_stops_at_the_head_and_starts_again_with_the_next(strict_
     slow.sendall(b"GET /docs HTTP/1.1\r\nHost: 127.0.0.1\r\n")
     assert closed_by_server(slow)
     slow.close()
+
+
+def test_half_sent_bodies_are_closed_and_others_are_still_answered(settings: Settings) -> None:
+    """Hardening finding 3: a head had to arrive in 10 s, a body never; about 4,050 connections
+    that sent half a body left 23 of 23 legitimate requests with 503."""
+    tight = settings.model_copy(update={"request_body_timeout_s": 1.0, "max_connections": 60})
+    token = add_user(tight, "tester")
+    server = ServerThread(tight).start()
+    try:
+        halves = []
+        for _ in range(50):  # a route that reads its body: it waits for the rest
+            s = connect(server)
+            s.sendall(
+                b"POST /api/sessions HTTP/1.1\r\nHost: 127.0.0.1\r\nContent-Type: application/json\r\n"
+                b"Authorization: Bearer " + token.encode() + b"\r\nContent-Length: 100\r\n\r\n{\"name\": "
+            )
+            halves.append(s)
+        for s in halves:
+            assert closed_by_server(s)  # its body's clock ran out
+            s.close()
+        for _ in range(20):  # the places they held are free again
+            legit = connect(server)
+            legit.sendall(b"GET /docs HTTP/1.1\r\nHost: 127.0.0.1\r\nConnection: close\r\n\r\n")
+            assert legit.recv(12).startswith(b"HTTP/1.1 200")
+            legit.close()
+    finally:
+        server.stop()
+
+
+def test_one_address_holds_at_most_its_share_of_the_connections(settings: Settings) -> None:
+    """Finding 3 too: no client address may take every one of ``max_connections``."""
+    server = ServerThread(settings.model_copy(update={"max_connections_per_address": 5})).start()
+    try:
+        held = [connect(server) for _ in range(5)]
+        for s in held:  # each is served
+            s.sendall(b"GET /docs HTTP/1.1\r\nHost: 127.0.0.1\r\n\r\n")
+            assert s.recv(12).startswith(b"HTTP/1.1 200")
+        beyond = connect(server)
+        assert beyond.recv(12) == b"HTTP/1.1 503"  # refused at once, before it sent anything
+        assert closed_by_server(beyond)
+        beyond.close()
+        held.pop().close()  # one closed: its place is free once the server has seen it go
+        deadline = time.monotonic() + 10
+        while True:
+            again = connect(server)
+            again.sendall(b"GET /docs HTTP/1.1\r\nHost: 127.0.0.1\r\nConnection: close\r\n\r\n")
+            first = again.recv(12)
+            again.close()
+            if first.startswith(b"HTTP/1.1 200"):
+                break
+            assert first == b"HTTP/1.1 503" and time.monotonic() < deadline
+            time.sleep(0.05)
+        for s in held:
+            s.close()
+    finally:
+        server.stop()
+
+
+def test_a_413_ends_its_connection_so_the_next_request_is_not_read_from_its_body(
+    live_server: ServerThread,
+) -> None:
+    """Finding 12: after a 413 the unread body was read as the next request's head (431)."""
+    s = connect(live_server)
+    big = 64 * 1024 + 1
+    s.sendall(
+        b"POST /api/sessions HTTP/1.1\r\nHost: 127.0.0.1\r\nContent-Type: application/json\r\n"
+        b"Content-Length: " + str(big).encode() + b"\r\n\r\n" + b"{" * 1000
+    )
+    answer = b""
+    while b"\r\n\r\n" not in answer:
+        answer += s.recv(65536)
+    head = answer.split(b"\r\n\r\n")[0].lower()
+    assert head.startswith(b"http/1.1 413") and b"connection: close" in head
+    assert closed_by_server(s)
+    s.close()
+    with httpx.Client(base_url=live_server.url, headers=bearer(live_server.token)) as http:  # type: ignore[attr-defined]
+        assert http.post("/api/sessions", content=b"{" * big).status_code == 413
+        assert http.get("/api/me").status_code == 200  # the next request is its own
