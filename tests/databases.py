@@ -96,9 +96,14 @@ def database(empty_database: Database) -> Database:
 
 
 @pytest.fixture
-def store(database: Database) -> Store:
-    """The writer on a fresh database."""
-    return Store(database)
+def store(database: Database) -> Iterator[Store]:
+    """The writer on a fresh database, closed after the test (its writer holds a connection of
+    its own: left open, each test's stayed with PostgreSQL until the run hit its client limit)."""
+    store = Store(database)
+    try:
+        yield store
+    finally:
+        store.close()
 
 
 @pytest.fixture
