@@ -20,7 +20,7 @@ import numpy as np
 from app.domain import Condition, LearnerName
 from app.engine import StepRecord, run
 from app.learner import configure_torch, make_learner
-from app.sim import ChildEnv, ChildProfile, ProfileChange, get_dynamics, get_profile
+from app.sim import ChildEnv, ChildProfile, ProfileChange, ThresholdDrift, get_dynamics, get_profile
 from app.supervisor import FollowingSupervisor, PersonSupervisor, ScriptedSupervisor
 
 
@@ -42,14 +42,33 @@ class RunSpec:
     """The child's thresholds change during the run; the supervisor follows them."""
     dynamics: str = "default"
     """The child model's dynamics, by name (``app.sim.DYNAMICS``)."""
+    drift: float | None = None
+    """The child's thresholds drift by this over the run (``app.sim.ThresholdDrift``); the
+    supervisor follows them. ``None``: they do not drift."""
+    noise: float = 0.0
+    """The learner sees the state plus N(0, this) per value; the supervisor judges the true state."""
 
     @property
     def label(self) -> str:
         """``condition/profile/learner``: the group the run belongs to (``a→b`` for a change)."""
         child = self.profile.name if self.change is None else f"{self.profile.name}→{self.change.to.name}"
-        if self.dynamics != "default":
-            child += f" ({self.dynamics})"
+        extras = [self.dynamics] if self.dynamics != "default" else []
+        extras += [f"drift {self.drift:+g}"] if self.drift is not None else []
+        extras += [f"noise {self.noise:g}"] if self.noise else []
+        if extras:
+            child += f" ({', '.join(extras)})"
         return f"{self.condition}/{child}/{self.learner}"
+
+    def env(self) -> ChildEnv:
+        """The run's child, fresh."""
+        drift = None if self.drift is None else ThresholdDrift(self.drift, self.steps)
+        return ChildEnv(
+            self.profile,
+            dynamics=get_dynamics(self.dynamics),
+            change=self.change,
+            drift=drift,
+            observation_noise=self.noise,
+        )
 
 
 @dataclass(slots=True)
@@ -82,13 +101,13 @@ def parse_profile(text: str) -> ChildProfile:
 
 def run_one(spec: RunSpec) -> RunResult:
     """One seeded run of the loop with the scripted, omniscient supervisor (or the person-like one)."""
-    env = ChildEnv(spec.profile, dynamics=get_dynamics(spec.dynamics), change=spec.change)
+    env = spec.env()
     learner = make_learner(spec.learner, seed=spec.seed)
     if spec.learner_state is not None:
         learner.load_state_dict(spec.learner_state)
     supervisor: Any = (
         ScriptedSupervisor(spec.profile.motivation_threshold, spec.profile.engagement_threshold)
-        if spec.change is None
+        if spec.change is None and spec.drift is None and not spec.noise
         else FollowingSupervisor(env)
     )
     if spec.person is not None:
@@ -153,12 +172,18 @@ def build_specs(
     person: dict[str, float] | None = None,
     change: ProfileChange | None = None,
     dynamics: str = "default",
+    drift: float | None = None,
+    noise: float = 0.0,
 ) -> list[RunSpec]:
     """The experiment's runs: each profile with ``learner``, plus the random baseline on ``high``.
 
-    ``change`` changes every child's thresholds during the run (the baseline's too)."""
+    ``change`` changes every child's thresholds during the run, ``drift`` makes them drift over
+    it, ``noise`` blurs what the learner sees (the baseline's too)."""
     LearnerName.parse(learner)
     get_dynamics(dynamics)
+    if drift is not None:
+        ThresholdDrift(drift, max(1, steps))  # checks the value
+    ChildEnv(observation_noise=noise)  # checks the value
     if change is not None and change.at >= steps:
         raise ValueError(
             f"the change of profile at step {change.at} must come before the end ({steps} steps)"
@@ -169,7 +194,7 @@ def build_specs(
     if steps <= 0:
         raise ValueError(f"steps must be positive, got {steps}")
     specs = [
-        RunSpec(profile, learner, seed, steps, kind, learner_state, person, change, dynamics)
+        RunSpec(profile, learner, seed, steps, kind, learner_state, person, change, dynamics, drift, noise)
         for profile in profiles
         for seed in range(seeds)
     ]
@@ -185,6 +210,8 @@ def build_specs(
                 None,
                 change,
                 dynamics,
+                drift,
+                noise,
             )
             for seed in range(seeds)
         ]

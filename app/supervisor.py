@@ -61,8 +61,10 @@ class FollowingSupervisor:
     progress would.
 
     ``source`` is anything with a ``profile`` holding ``motivation_threshold`` and
-    ``engagement_threshold`` (the env: the supervisor stays apart from ``app.sim``), read at
-    every call.
+    ``engagement_threshold`` and a ``state`` (the env: the supervisor stays apart from
+    ``app.sim``), read at every call. Called, it judges the child's true ``state``, not the
+    observation it is shown: for a child seen through noise (``ChildEnv(observation_noise=...)``)
+    the supervisor sees the child, the learner its noisy view; otherwise the two are equal.
     """
 
     __slots__ = ("source",)
@@ -83,7 +85,7 @@ class FollowingSupervisor:
         return int(paper_rule(obs, self.motivation_threshold, self.engagement_threshold))
 
     def __call__(self, obs: np.ndarray, proposed_action: int) -> int:
-        return self.policy(obs)
+        return self.policy(self.source.state)  # type: ignore[attr-defined]
 
 
 @dataclass(slots=True)

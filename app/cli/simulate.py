@@ -84,6 +84,24 @@ DynamicsOption = Annotated[
     str,
     typer.Option(help="The child's dynamics: default, volatile, coupled (docs/child-model.md)."),
 ]
+DriftOption = Annotated[
+    float | None,
+    typer.Option(
+        min=-1.0,
+        max=1.0,
+        help="The child's thresholds drift by this over the run (to 0.95 where they would pass 1); "
+        "the supervisor follows them (docs/child-model.md).",
+    ),
+]
+NoiseOption = Annotated[
+    float,
+    typer.Option(
+        min=0.0,
+        max=0.5,
+        help="The learner sees the child's state plus Gaussian noise of this standard deviation; "
+        "the supervisor judges the true state.",
+    ),
+]
 QuietOption = Annotated[bool, typer.Option("--quiet", "-q", help="No progress bar.")]
 
 
@@ -104,6 +122,8 @@ def simulate(
     change_at: ChangeAtOption = None,
     change_to: ChangeToOption = None,
     dynamics: DynamicsOption = "default",
+    drift: DriftOption = None,
+    noise: NoiseOption = 0.0,
     quiet: QuietOption = False,
 ) -> None:
     """Run the paper's experiment and write results.csv, figure5.png, figure4.png and summary.md."""
@@ -124,6 +144,8 @@ def simulate(
             person=_person(supervisor, countdown_s, error_p),
             change=_change(change_at, change_to),
             dynamics=dynamics,
+            drift=drift,
+            noise=noise,
         )
     except ValueError as exc:
         raise fail(str(exc)) from None
@@ -218,6 +240,9 @@ def _persist(store, result, pretrained: str | None) -> None:
         pretrained=pretrained if s.learner_state is not None else None,
         change_at=None if s.change is None else s.change.at,
         change_to=None if s.change is None else s.change.to.name,
+        drift=s.drift,
+        drift_steps=s.steps,
+        observation_noise=s.noise,
     )
     info = store.create_session(spec)
     records = [replace(r, proposal_id=proposal_id_for(info.id, r.step)) for r in result.records]

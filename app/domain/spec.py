@@ -116,6 +116,13 @@ class SessionSpec:
     """From this step on (0-based) the simulated child is ``change_to``; ``None``: it never changes."""
     change_to: ProfileName | None = None
     """The paper's child the simulated child becomes at ``change_at``."""
+    drift: float | None = None
+    """The simulated child's thresholds drift by this over ``drift_steps`` steps (to 0.95 where
+    they would pass 1; ``app.sim.ThresholdDrift``); ``None``: they do not drift."""
+    drift_steps: int = 1000
+    """Over how many steps the thresholds drift (then they stay)."""
+    observation_noise: float = 0.0
+    """The learner sees the child's state plus N(0, this) per value; the rule judges the true state."""
 
     def __post_init__(self) -> None:
         if self.change_to is not None:
@@ -164,7 +171,20 @@ class SessionSpec:
         if not isinstance(self.coach, bool):
             raise InvalidSpec(f"coach must be true or false, got {self.coach!r}")
         self._validate_change()
+        self._validate_harder_child()
         return self
+
+    def _validate_harder_child(self) -> None:
+        """The drifting child's and the noisy view's settings."""
+        if self.drift is not None and (not _number(self.drift, -1.0, 1.0) or self.drift == 0):
+            raise InvalidSpec(f"drift must be a non-zero number in [-1, 1] or None, got {self.drift!r}")
+        steps = self.drift_steps
+        if isinstance(steps, bool) or not isinstance(steps, int) or not 1 <= steps <= SEED_LIMIT:
+            raise InvalidSpec(f"drift_steps must be a positive integer, got {steps!r}")
+        if not _number(self.observation_noise, 0.0, 0.5):
+            raise InvalidSpec(
+                f"observation_noise must be a standard deviation in [0, 0.5], got {self.observation_noise!r}"
+            )
 
     def _validate_change(self) -> None:
         if (self.change_at is None) != (self.change_to is None):

@@ -22,7 +22,7 @@ from app.domain import InvalidSpec, SessionSpec
 from app.engine import Interaction, SavesState, StepRecord
 from app.learner import make_learner
 from app.sessions.model_files import ModelShelf, dumps, load_model, loads
-from app.sim.child import PROFILES, ChildEnv, ChildProfile, ProfileChange
+from app.sim.child import PROFILES, ChildEnv, ChildProfile, ProfileChange, ThresholdDrift
 from app.store import SessionInfo, Store, StoreError
 
 
@@ -33,7 +33,13 @@ def make_env(spec: SessionSpec) -> ChildEnv:
     if spec.change_at is not None and spec.change_to is not None:
         changed = PROFILES[spec.change_to.value]
         change = ProfileChange(spec.change_at, changed)
-    return ChildEnv(ChildProfile(motivation, engagement, spec.profile.value), change=change)
+    drift = None if spec.drift is None else ThresholdDrift(float(spec.drift), spec.drift_steps)
+    return ChildEnv(
+        ChildProfile(motivation, engagement, spec.profile.value),
+        change=change,
+        drift=drift,
+        observation_noise=float(spec.observation_noise),
+    )
 
 
 def load_pretrained_state(spec: SessionSpec, shelf: ModelShelf | None = None) -> dict[str, Any] | None:

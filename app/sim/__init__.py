@@ -7,6 +7,7 @@ from app.sim.child import (
     ChildEnv,
     ChildProfile,
     ProfileChange,
+    ThresholdDrift,
     get_dynamics,
     get_profile,
 )
@@ -18,6 +19,7 @@ __all__ = [
     "ChildEnv",
     "ChildProfile",
     "ProfileChange",
+    "ThresholdDrift",
     "get_dynamics",
     "get_profile",
 ]

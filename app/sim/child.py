@@ -8,9 +8,13 @@ equations below, the constants and why they were chosen. In short, every step:
    encouragement raises motivation, waving raises engagement, and a proposition is a good
    classification (performance rises) when motivation and engagement are both at or above the
    child's thresholds, a bad one (performance falls) otherwise;
-3. values are clipped to [0, 1] and rounded to float32, so the observation *is* the state.
+3. values are clipped to [0, 1] and rounded to float32, so the observation *is* the state
+   (unless the child is seen through noise: ``observation_noise``).
 
-Every amplitude is drawn from a normal distribution with the env's own ``np_random``.
+Every amplitude is drawn from a normal distribution with the env's own ``np_random``. Two settings
+make a child harder to follow (``docs/child-model.md``): thresholds that drift slowly over the
+session (:class:`ThresholdDrift`), and observations seen through Gaussian noise while the rule
+judges the true state.
 """
 
 from __future__ import annotations
@@ -107,6 +111,38 @@ class ProfileChange:
             raise ValueError(f"a profile change needs a ChildProfile to change to, got {self.to!r}")
 
 
+@dataclass(frozen=True, slots=True)
+class ThresholdDrift:
+    """The child's thresholds drift linearly by ``by`` over the first ``steps`` steps, then stay.
+
+    Each threshold ends at its value plus ``by``, or at 0.95 (0.05 for a negative ``by``) where
+    that would leave [0, 1]: the paper's ``low`` child (0.9) drifts to 0.95. After a change of
+    profile the drift carries on from the new profile's thresholds.
+    """
+
+    by: float
+    steps: int
+
+    def __post_init__(self) -> None:
+        by = self.by
+        if isinstance(by, bool) or not isinstance(by, int | float) or not -1.0 <= by <= 1.0 or by == 0:
+            raise ValueError(f"a drift of the thresholds must be a non-zero number in [-1, 1], got {by!r}")
+        steps = self.steps
+        if isinstance(steps, bool) or not isinstance(steps, int) or steps <= 0:
+            raise ValueError(f"a drift's number of steps must be a positive integer, got {steps!r}")
+
+    def target(self, threshold: float) -> float:
+        """Where one threshold ends."""
+        end = threshold + self.by
+        return end if 0.0 <= end <= 1.0 else (0.95 if self.by > 0 else 0.05)
+
+    def at(self, profile: ChildProfile, step: int) -> ChildProfile:
+        """The profile's thresholds after ``step`` steps of drift."""
+        f = min(step, self.steps) / self.steps
+        m, e = profile.motivation_threshold, profile.engagement_threshold
+        return ChildProfile(m + f * (self.target(m) - m), e + f * (self.target(e) - e), profile.name)
+
+
 def _f32(x: float) -> float:
     return float(np.float32(x))
 
@@ -128,12 +164,22 @@ class ChildEnv(gym.Env[np.ndarray, np.int64]):
         dynamics: ChildDynamics | None = None,
         max_steps: int | None = None,
         change: ProfileChange | None = None,
+        drift: ThresholdDrift | None = None,
+        observation_noise: float = 0.0,
     ) -> None:
         self.initial_profile = get_profile(profile) if isinstance(profile, str) else profile
         self.profile = self.initial_profile
         self.change = change
         """Thresholds that change during the session (``None``: they never do). ``profile`` is
         the child's profile now: a supervisor following the child reads it before each step."""
+        self.drift = drift
+        """Thresholds that drift during the session (``None``: they do not)."""
+        noise = observation_noise
+        if isinstance(noise, bool) or not isinstance(noise, int | float) or not 0.0 <= noise <= 0.5:
+            raise ValueError(f"observation_noise must be a standard deviation in [0, 0.5], got {noise!r}")
+        self.observation_noise = float(noise)
+        """The observation is the state plus N(0, this) per value, clipped to [0, 1] (0: the state)."""
+        self._noise_rng = np.random.default_rng(0)
         self.dynamics = dynamics or ChildDynamics()
         if max_steps is not None and max_steps <= 0:
             raise ValueError(f"max_steps must be positive, got {max_steps}")
@@ -158,6 +204,8 @@ class ChildEnv(gym.Env[np.ndarray, np.int64]):
             state = np.array([d.initial_performance, e, m])
         self._state = self._round(state)
         self._steps = 0
+        if self.observation_noise:  # a stream of its own, drawn after the start: dynamics unchanged
+            self._noise_rng = np.random.default_rng(int(self.np_random.integers(2**63)))
         self._apply_change()
         return self._obs(), self._info(good=None)
 
@@ -202,6 +250,9 @@ class ChildEnv(gym.Env[np.ndarray, np.int64]):
             "dynamics": asdict(self.dynamics),
             "initial_profile": asdict(self.initial_profile),
             "change": None if self.change is None else {"at": self.change.at, "to": asdict(self.change.to)},
+            "drift": None if self.drift is None else asdict(self.drift),
+            "observation_noise": self.observation_noise,
+            "noise_rng": self._noise_rng.bit_generator.state,
         }
 
     def set_state(self, saved: dict[str, Any]) -> None:
@@ -212,6 +263,11 @@ class ChildEnv(gym.Env[np.ndarray, np.int64]):
         self.change = (
             None if change is None else ProfileChange(int(change["at"]), ChildProfile(**change["to"]))
         )
+        drift = saved.get("drift")  # absent from states saved before drifting children
+        self.drift = None if drift is None else ThresholdDrift(float(drift["by"]), int(drift["steps"]))
+        self.observation_noise = float(saved.get("observation_noise", 0.0))
+        if "noise_rng" in saved:
+            self._noise_rng.bit_generator.state = saved["noise_rng"]
         self.dynamics = replace(ChildDynamics(), **saved["dynamics"])
         self._state = np.asarray(saved["state"], dtype=np.float64)
         self._steps = int(saved["steps"])
@@ -221,10 +277,17 @@ class ChildEnv(gym.Env[np.ndarray, np.int64]):
 
     # -- helpers -----------------------------------------------------------------------------
 
+    @property
+    def state(self) -> np.ndarray:
+        """The child's true state (performance, engagement, motivation), whatever the noise shows."""
+        return self._state.astype(np.float32)
+
     def _apply_change(self) -> None:
-        """The profile of the step about to be judged: before ``change.at`` the initial one."""
+        """The profile of the step about to be judged: before ``change.at`` the initial one, then
+        drifted by ``drift`` if it drifts."""
         c = self.change
-        self.profile = c.to if c is not None and self._steps >= c.at else self.initial_profile
+        base = c.to if c is not None and self._steps >= c.at else self.initial_profile
+        self.profile = base if self.drift is None else self.drift.at(base, self._steps)
 
     @staticmethod
     def _round(state: np.ndarray) -> np.ndarray:
@@ -233,7 +296,10 @@ class ChildEnv(gym.Env[np.ndarray, np.int64]):
         return np.clip(state, 0.0, 1.0).astype(np.float32).astype(np.float64)
 
     def _obs(self) -> np.ndarray:
-        return self._state.astype(np.float32)
+        if not self.observation_noise:
+            return self._state.astype(np.float32)
+        seen = self._state + self._noise_rng.normal(0.0, self.observation_noise, size=3)
+        return np.clip(seen, 0.0, 1.0).astype(np.float32)
 
     def _info(self, *, good: bool | None) -> dict[str, Any]:
         return {"good_proposition": good, "profile": self.profile.name}

@@ -133,6 +133,11 @@ class SessionModel(Base):
     """Whether the session's learner ran its regular rounds after the next proposal (sessions made
     by older servers, which put them off for speed); a scheduling fact, not a setting: the spec no
     longer carries it, every session now learns each decision whole (false), and nothing reads it."""
+    drift: Mapped[float | None] = mapped_column(Double())
+    """The simulated child's thresholds drift by this (null: they do not, as before)."""
+    drift_steps: Mapped[int] = mapped_column(Integer())
+    observation_noise: Mapped[float] = mapped_column(Double())
+    """The learner's view of the child is blurred by this noise (0 for every session from before)."""
 
 
 class StepModel(Base):
