@@ -3,10 +3,10 @@
     .venv/bin/python -m bench.batched [--sessions 1 8 50] [--repeats 30]
 
 Each of S ``sparc`` learners has 300 decisions of a supervised child. *Separate*: one regular
-update per learner (``SparcLearner._update``: draw a minibatch, backward, fused Adam) — what S
+update per learner (``SparcLearner._update``: draw a minibatch, backward, Adam) — what S
 sessions' rounds cost one after the other today. *Batched*: the same arithmetic as one call over
 all of them — the S minibatches drawn as before, concatenated, then one backward of an ensemble
-with S × members networks (sessions as a batch dimension of ``baddbmm``) and one fused Adam over
+with S × members networks (sessions as a batch dimension of ``baddbmm``) and one Adam step over
 the S sessions' parameters. CPU time of this thread (``time.thread_time``), median of repeats,
 per session; torch on one thread (``configure_torch``).
 """
@@ -44,16 +44,12 @@ def separate(group: list[Any]) -> float:
     return time.thread_time() - t0
 
 
-def batched(group: list[Any], net: Ensemble, m: torch.Tensor, v: torch.Tensor, step: torch.Tensor) -> float:
+def batched(group: list[Any], net: Ensemble) -> float:
     t0 = time.thread_time()
     with torch.no_grad():
         xs, ys = zip(*(learner._minibatch() for learner in group), strict=True)
         net.backward(torch.cat(xs), torch.cat(ys))
-        step.add_(1)
-        torch._fused_adam_(
-            [net.flat], [net.grad], [m], [v], [], [step], lr=0.01, beta1=0.9, beta2=0.999,
-            weight_decay=0.0, eps=1e-8, amsgrad=False, maximize=False,
-        )  # fmt: skip
+        net.adam_step(0.01, 0.9, 0.999, 1e-8)
     return time.thread_time() - t0
 
 
@@ -66,9 +62,8 @@ def measure(n: int, repeats: int) -> tuple[float, float]:
         k = c.members
         for name, view in net.params.items():
             view[i * k : (i + 1) * k].copy_(learner.net.params[name])
-    m, v, step = torch.zeros_like(net.flat), torch.zeros_like(net.flat), torch.zeros(())
     sep = [separate(group) for _ in range(repeats)]
-    bat = [batched(group, net, m, v, step) for _ in range(repeats)]
+    bat = [batched(group, net) for _ in range(repeats)]
     return 1000 * statistics.median(sep) / n, 1000 * statistics.median(bat) / n
 
 

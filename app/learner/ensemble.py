@@ -29,11 +29,17 @@ class Ensemble:
         }
         self.flat = torch.zeros(sum(math.prod(s) for s in self.shapes.values()))
         self.grad = torch.zeros_like(self.flat)
-        self.params = self._views(self.flat)
-        self.grads = self._views(self.grad)
+        self.params = self.views(self.flat)
+        self.grads = self.views(self.grad)
         self.w2t = self.params["w2"].transpose(1, 2)  # a view: it follows the in-place updates
+        self.m = torch.zeros_like(self.flat)
+        """Adam's first moments (PyTorch's ``exp_avg``)."""
+        self.v = torch.zeros_like(self.flat)
+        """Adam's second moments (PyTorch's ``exp_avg_sq``)."""
+        self.steps = 0
+        """Adam steps taken (PyTorch's ``step``)."""
 
-    def _views(self, flat: torch.Tensor) -> dict[str, torch.Tensor]:
+    def views(self, flat: torch.Tensor) -> dict[str, torch.Tensor]:
         views, start = {}, 0
         for name, shape in self.shapes.items():
             size = math.prod(shape)
@@ -67,10 +73,22 @@ class Ensemble:
         dlogits = torch.softmax(logits, dim=2).sub_(onehot)
         torch.bmm(h.transpose(1, 2), dlogits, out=g["w2"])
         torch.sum(dlogits, dim=1, keepdim=True, out=g["b2"])
-        # ReLU's derivative (aten's own backward op: one call instead of a mask and a product).
-        dz1 = torch.ops.aten.threshold_backward(torch.bmm(dlogits, self.w2t), h, 0)
+        # ReLU's derivative: h >= 0, so sign(h) is the 0/1 mask of the active nodes (a float
+        # product: as cheap as aten's threshold_backward here, and a boolean mask is not).
+        dz1 = torch.bmm(dlogits, self.w2t).mul_(torch.sign(h))
         torch.bmm(x.transpose(1, 2), dz1, out=g["w1"])
         torch.sum(dz1, dim=1, keepdim=True, out=g["b1"])
 
 
-# ---------------------------------------------------------------------------------------------
+
+    def adam_step(self, lr: float, beta1: float, beta2: float, eps: float) -> None:
+        """One Adam step on every member from ``self.grad``: PyTorch's formulation (no weight
+        decay, no amsgrad) in public tensor ops (``tests/learner/test_sparc.py`` checks it
+        against ``torch.optim.Adam``)."""
+        self.steps += 1
+        t = self.steps
+        self.m.lerp_(self.grad, 1.0 - beta1)
+        self.v.mul_(beta2).addcmul_(self.grad, self.grad, value=1.0 - beta2)
+        correction2 = math.sqrt(1.0 - beta2**t)
+        denominator = self.v.sqrt().div_(correction2).add_(eps)
+        self.flat.addcdiv_(self.m, denominator, value=-lr / (1.0 - beta1**t))

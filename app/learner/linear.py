@@ -123,19 +123,7 @@ def follow(learner: Any, net_action: int, net_confidence: float) -> None:
         return  # too late for the linear path
     if linear is not None and int(linear.argmax()) == wanted and since % REFIT_EVERY:
         return  # it was right and the fit moves little: refit on a mistake or now and then
-    # Owed, not fitted here: nothing reads the path before the next proposal, which fits it first
-    # unless the tree makes it (then the learner's catch-up does: ``refit``).
-    learner._fit_owed = (first, n)
-
-
-def refit(learner: Any) -> None:
-    """The fit :func:`follow` left owed, on the child's decisions as they were then (none since:
-    every method that adds or drops a decision runs what is owed first)."""
-    owed, learner._fit_owed = learner._fit_owed, None
-    if owed is not None:
-        first, n = owed
-        rows = learner._replay_np[first:n]
-        learner._linear.fit(rows[:, :3], rows[:, 3:].argmax(axis=1), first)
+    path.fit(rows[:, :3], rows[:, 3:].argmax(axis=1), first)
 
 
 def _window(learner: Any) -> int:

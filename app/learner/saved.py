@@ -24,7 +24,7 @@ def state_of(learner: Any) -> dict[str, Any]:
         "config": asdict(learner.config),
         "seed": learner.seed,
         "params": learner.net.flat.clone(),
-        "adam": {"m": learner._m.clone(), "v": learner._v.clone(), "step": learner.updates},
+        "adam": {"m": learner.net.m.clone(), "v": learner.net.v.clone(), "step": learner.net.steps},
         "replay": {
             "obs": learner._replay[:n, :N_INPUTS].clone(),
             "actions": learner._replay[:n, N_INPUTS:].argmax(dim=1),
@@ -47,9 +47,9 @@ def restore(learner: Any, state: dict[str, Any]) -> None:
     learner.seed = state["seed"]
     learner._build()
     learner.net.flat.copy_(state["params"])
-    learner._m.copy_(state["adam"]["m"])
-    learner._v.copy_(state["adam"]["v"])
-    learner.updates = int(state["adam"]["step"])
+    learner.net.m.copy_(state["adam"]["m"])
+    learner.net.v.copy_(state["adam"]["v"])
+    learner.net.steps = int(state["adam"]["step"])
     obs, actions = state["replay"]["obs"], state["replay"]["actions"]
     n = len(actions)
     learner._grow(max(256, 1 << max(0, n - 1).bit_length()))

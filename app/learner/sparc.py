@@ -47,7 +47,7 @@ from app.learner.adapt import (
 )
 from app.learner.base import as_input, seeded_generator
 from app.learner.ensemble import N_INPUTS, Ensemble
-from app.learner.linear import LinearPath, follow, propose, refit, tree_led
+from app.learner.linear import LinearPath, follow, propose
 from app.learner.saved import restore, state_of
 from app.learner.settings import PriorSettings, SparcConfig
 from app.learner.tree import load_tree_state
@@ -80,9 +80,6 @@ class SparcLearner:
     def _build(self) -> None:
         c = self.config
         self.net = Ensemble(c.members, c.hidden)
-        self._m = torch.zeros_like(self.net.flat)
-        self._v = torch.zeros_like(self.net.flat)
-        self.updates = 0
         self.decisions = 0
         self.surprises = 0
         self.clock = 0
@@ -107,7 +104,6 @@ class SparcLearner:
             N_INPUTS: (self._offset[:N_INPUTS], self._scale[:N_INPUTS]),
             N_INPUTS + N_ACTIONS: (self._offset, self._scale),
         }
-        self._step = torch.zeros(())
         # Minibatch column j draws uniformly from [low[j], low[j] + span[j]): column 0 is the
         # newest decision, the next ones the recent window, the rest every past decision.
         self._low = torch.zeros(c.batch_size, dtype=torch.float64)
@@ -115,12 +111,6 @@ class SparcLearner:
         self._low_np, self._span_np = self._low.numpy(), self._span.numpy()
         self._recent_columns = round((c.batch_size - 1) * c.recent_share)
         self._cache: tuple[list[float], int, float] | None = None
-        # Put off while the tree makes the next proposal (``pay_owed``; docs/scaling.md): the surprise
-        # updates, that proposal's input (the networks' guess at it follows them), the linear refit.
-        self._surprise_owed = 0
-        self._guess_owed: torch.Tensor | None = None
-        self._fit_owed: tuple[int, int] | None = None
-        """The linear path's refit after the last decision, (first, decisions), until it runs (``refit``)."""
         # The first ``_prior`` decisions of the replay came from earlier children (as_prior).
         self._prior = 0
         self._prior_strength = 0.0
@@ -143,13 +133,6 @@ class SparcLearner:
         the members disagree as well as when each of them is unsure.
         """
         x = as_input(obs)
-        if self._surprise_owed or self._fit_owed:
-            tree = tree_led(self, x)
-            if tree is not None:  # the networks play no part in it: their updates can wait
-                self._cache, self._guess_owed = None, x
-                probs, action, confidence = tree
-                return Proposal(action, tuple(2.0 * q - 1.0 for q in probs), confidence)
-            self.pay_owed()
         probs = self._mean_probabilities(x)
         action, confidence = _winner(probs)
         # learn() on the same observation then knows at once whether (and how sure) it is surprised.
@@ -161,7 +144,6 @@ class SparcLearner:
 
     def learn(self, obs: np.ndarray, executed_action: int) -> None:
         """Keep the decision, then a few Adam updates on replayed ones (more after a surprise)."""
-        self.pay_owed()
         extra, regular = self._keep(obs, executed_action)
         with torch.no_grad():
             for i in range(regular + extra):
@@ -195,6 +177,11 @@ class SparcLearner:
     # -- a new child -------------------------------------------------------------------------
 
     @property
+    def updates(self) -> int:
+        """Adam updates made so far (every member's at once)."""
+        return self.net.steps
+
+    @property
     def prior_decisions(self) -> int:
         """How many of the kept decisions are prior ones (0 unless :meth:`as_prior` was called)."""
         return self._prior
@@ -209,7 +196,6 @@ class SparcLearner:
         the confidence falls. Uses no randomness; part of :meth:`state_dict`.
         """
         s = settings or PriorSettings()
-        self.pay_owed()
         mark_prior(self, self.decisions, s)
         restart_watch(self, new_child=True)  # a new child surprises anyway; none of its changes seen
         self._cache = None
@@ -228,7 +214,6 @@ class SparcLearner:
         action = int(executed_action)
         if not 0 <= action < N_ACTIONS:
             raise ValueError(f"executed_action must be 0..{N_ACTIONS - 1}, got {executed_action!r}")
-        self.pay_owed()
         n, first = self.decisions, self._prior
         rows = self._replay[first:n]
         match = (rows[:, :N_INPUTS] == as_input(obs)).all(dim=1) & (rows[:, N_INPUTS + action] == 1.0)
@@ -336,85 +321,15 @@ class SparcLearner:
         c = self.config
         x, onehot = self._minibatch()
         self.net.backward(x, onehot)
-        self.updates += 1
-        self._step.fill_(self.updates)
-        # torch.optim.Adam(fused=True)'s kernel, called directly: one call instead of the
-        # optimiser's bookkeeping, the same arithmetic (tests/learner/test_sparc.py checks it).
-        torch._fused_adam_(
-            [self.net.flat],
-            [self.net.grad],
-            [self._m],
-            [self._v],
-            [],
-            [self._step],
-            lr=c.learning_rate,
-            beta1=c.beta1,
-            beta2=c.beta2,
-            weight_decay=0.0,
-            eps=c.eps,
-            amsgrad=False,
-            maximize=False,
-        )
+        self.net.adam_step(c.learning_rate, c.beta1, c.beta2, c.eps)
 
     # -- save and restore --------------------------------------------------------------------
 
     def state_dict(self) -> dict[str, Any]:
         """Weights, Adam's moments and step count, every past decision, input statistics, RNG
-        (after what waits has run: it would run before anything else reads them)."""
-        self.pay_owed()
+        """
         return state_of(self)
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
         """Restore what :meth:`state_dict` returned; later proposals and updates are bit-identical."""
         restore(self, state)
-
-    # -- deferred regular rounds (issue 15, docs/scaling.md) ----------------------------------
-
-    def learn_urgent(self, obs: np.ndarray, executed_action: int) -> int:
-        """:meth:`learn` without its regular round: keep the decision and owe the surprise updates
-        (the next proposal must not repeat the mistake: :meth:`propose` runs them first unless the
-        tree makes it, which does not depend on the networks); return the regular updates owed,
-        for :meth:`catch_up` to run after the next proposal.
-
-        Every update runs in the order it would have run at once, and the networks' guess at the
-        next proposal's input (which tells the next decision whether it surprised them) is taken
-        right after the surprise updates, before the regular round: the same proposals, records
-        and weights, bit for bit (``tests/test_deferred_rounds.py``)."""
-        self.pay_owed()
-        extra, regular = self._keep(obs, executed_action)
-        self._surprise_owed = extra
-        return regular
-
-    @property
-    def surprise_owed(self) -> int:
-        """Surprise updates waiting because the tree made the next proposal (:meth:`catch_up` runs them)."""
-        return self._surprise_owed
-
-    @property
-    def owes(self) -> bool:
-        """Whether work waits for :meth:`catch_up`: surprise updates or the linear path's refit."""
-        return bool(self._surprise_owed or self._fit_owed)
-
-    def pay_owed(self) -> None:
-        """Run what waits now: the surprise updates, then the networks' guess at the input of the
-        proposal made meanwhile, and the linear path's refit (every method that changes or reads
-        the networks or the linear path calls it first)."""
-        extra, self._surprise_owed = self._surprise_owed, 0
-        if extra:
-            with torch.no_grad():
-                self._only_new = self._prior > 0
-                for _ in range(extra):
-                    self._update()
-            self._only_new = False
-        x, self._guess_owed = self._guess_owed, None
-        if x is not None:
-            action, confidence = _winner(self._mean_probabilities(x))
-            self._cache = (x.tolist(), action, confidence)
-        refit(self)
-
-    def catch_up(self, updates: int) -> None:
-        """Run what waits (:meth:`pay_owed`), then the ``updates`` regular ones :meth:`learn_urgent` owed."""
-        self.pay_owed()
-        with torch.no_grad():
-            for _ in range(updates):
-                self._update()

@@ -36,7 +36,7 @@ def test_the_hand_written_backward_pass_matches_autograd() -> None:
     with torch.no_grad():
         net.backward(x, onehot)
     flat = net.flat.clone().requires_grad_(True)
-    views = net._views(flat)
+    views = net.views(flat)
     h = torch.relu(torch.baddbmm(views["b1"], x, views["w1"]))
     logits = torch.baddbmm(views["b2"], h, views["w2"])
     loss = -(torch.log_softmax(logits, dim=2) * onehot).sum()
@@ -45,25 +45,27 @@ def test_the_hand_written_backward_pass_matches_autograd() -> None:
     torch.testing.assert_close(net.grad, flat.grad, rtol=1e-5, atol=1e-6)
 
 
-def test_the_update_is_torchs_adam() -> None:
-    learner = SparcLearner(SparcConfig(members=2, hidden=5, batch_size=8), seed=0)
-    flat = learner.net.flat.clone().requires_grad_(True)
-    optimiser = torch.optim.Adam([flat], lr=learner.config.learning_rate)
-    for obs, action in stream(30):
-        learner._store(torch.from_numpy(obs), action)
-        state = learner._generator.get_state()
+def test_the_ensembles_adam_step_is_torchs_adam() -> None:
+    net = Ensemble(members=2, hidden=5)
+    net.initialise(1.0, torch.Generator().manual_seed(0))
+    flat = net.flat.clone().requires_grad_(True)
+    optimiser = torch.optim.Adam([flat], lr=0.01, betas=(0.9, 0.999), eps=1e-8, foreach=False)
+    g = torch.Generator().manual_seed(1)
+    for _ in range(30):
+        x = torch.rand((2, 8, 3), generator=g)
+        onehot = torch.eye(3)[torch.randint(0, 3, (2, 8), generator=g)]
         with torch.no_grad():
-            x, onehot = learner._minibatch()
-        learner._generator.set_state(state)  # the same draw again for _update
-        with torch.no_grad():
-            learner._update()
+            net.backward(x, onehot)
+            net.adam_step(0.01, 0.9, 0.999, 1e-8)
         optimiser.zero_grad()
-        views = learner.net._views(flat)
+        views = net.views(flat)
         h = torch.relu(torch.baddbmm(views["b1"], x, views["w1"]))
         loss = -(torch.log_softmax(torch.baddbmm(views["b2"], h, views["w2"]), dim=2) * onehot).sum()
         loss.backward()
         optimiser.step()
-        torch.testing.assert_close(learner.net.flat, flat.detach(), rtol=1e-5, atol=1e-6)
+        torch.testing.assert_close(net.flat, flat.detach(), rtol=1e-5, atol=1e-6)
+    assert net.steps == 30
+    torch.testing.assert_close(net.m, optimiser.state[flat]["exp_avg"], rtol=1e-5, atol=1e-7)
 
 
 def test_proposals_have_three_scores_in_range_and_confidence_in_0_1() -> None:
