@@ -3,7 +3,7 @@
     .venv/bin/python -m bench.batched [--sessions 1 8 50] [--repeats 30]
 
 Each of S ``sparc`` learners has 300 decisions of a supervised child. *Separate*: one regular
-update per learner (``SparcLearner._update``: draw a minibatch, backward, Adam) — what S
+update per learner (a minibatch from its replay, backward, Adam: one of ``learn``'s updates) — what S
 sessions' rounds cost one after the other today. *Batched*: the same arithmetic as one call over
 all of them — the S minibatches drawn as before, concatenated, then one backward of an ensemble
 with S × members networks (sessions as a batch dimension of ``baddbmm``) and one Adam step over
@@ -36,18 +36,26 @@ def learners(n: int) -> list[Any]:
     return out
 
 
-def separate(group: list[Any]) -> float:
+def update(learner: Any, generator: torch.Generator) -> tuple[torch.Tensor, torch.Tensor]:
+    """One learner's minibatch, standardised: inputs and one-hot actions (its parts' public API)."""
+    rows = learner.inputs(learner.replay.minibatch(generator))
+    return rows[..., :3], rows[..., 3:]
+
+
+def separate(group: list[Any], generator: torch.Generator) -> float:
     t0 = time.thread_time()
     with torch.no_grad():
         for learner in group:
-            learner._update()
+            x, onehot = update(learner, generator)
+            learner.net.backward(x, onehot)
+            learner.net.adam_step(0.01, 0.9, 0.999, 1e-8)
     return time.thread_time() - t0
 
 
-def batched(group: list[Any], net: Ensemble) -> float:
+def batched(group: list[Any], net: Ensemble, generator: torch.Generator) -> float:
     t0 = time.thread_time()
     with torch.no_grad():
-        xs, ys = zip(*(learner._minibatch() for learner in group), strict=True)
+        xs, ys = zip(*(update(learner, generator) for learner in group), strict=True)
         net.backward(torch.cat(xs), torch.cat(ys))
         net.adam_step(0.01, 0.9, 0.999, 1e-8)
     return time.thread_time() - t0
@@ -62,8 +70,9 @@ def measure(n: int, repeats: int) -> tuple[float, float]:
         k = c.members
         for name, view in net.params.items():
             view[i * k : (i + 1) * k].copy_(learner.net.params[name])
-    sep = [separate(group) for _ in range(repeats)]
-    bat = [batched(group, net) for _ in range(repeats)]
+    generator = torch.Generator().manual_seed(0)
+    sep = [separate(group, generator) for _ in range(repeats)]
+    bat = [batched(group, net, generator) for _ in range(repeats)]
     return 1000 * statistics.median(sep) / n, 1000 * statistics.median(bat) / n
 
 

@@ -16,7 +16,6 @@ from typing import Any
 
 import numpy as np
 
-import app.learner.tree as tree
 from app.engine import Interaction
 from app.learner import make_learner
 from app.learner.base import configure_torch
@@ -44,10 +43,10 @@ def interventions(config: dict[str, Any], mix: float, steps: int, seed: int) -> 
     return [bool(interaction.step(supervisor).intervened) for _ in range(steps)]
 
 
-VARIANTS: list[tuple[str, dict[str, Any], int]] = [
-    ("`sparc` (the tree beside the rest)", {}, tree.SLACK),
-    ("the tree alone", {}, 10**9),
-    ("without the tree (`tree_decisions=0`)", {"tree_decisions": 0}, tree.SLACK),
+VARIANTS: list[tuple[str, dict[str, Any]]] = [
+    ("`sparc` (the tree beside the rest)", {}),
+    ("the tree alone", {"tree_slack": 10**9}),
+    ("without the tree (`tree_decisions=0`)", {"tree_decisions": 0}),
 ]
 
 
@@ -67,21 +66,16 @@ def main(argv: Sequence[str] | None = None) -> None:
         parser.error("--mix must be in [0, 0.5]")
     configure_torch()
     print("| k | learner | first 100 | all | last 200 |\n|---:|---|---:|---:|---:|")
-    default = tree.SLACK
-    try:
-        for label, config, slack in VARIANTS:
-            tree.SLACK = slack
-            runs = [interventions(config, args.mix, args.steps, seed) for seed in range(args.seeds)]
-            first = [sum(r[:100]) for r in runs]
-            total = [sum(r) for r in runs]
-            last = statistics.mean(sum(r[-200:]) / 2 for r in runs)
-            print(
-                f"| {args.mix:g} | {label} | {statistics.mean(first):.1f} ± {_spread(first):.1f} "
-                f"| {statistics.mean(total):.1f} ± {_spread(total):.1f} | {last:.2f} % |",
-                flush=True,
-            )
-    finally:
-        tree.SLACK = default
+    for label, config in VARIANTS:
+        runs = [interventions(config, args.mix, args.steps, seed) for seed in range(args.seeds)]
+        first = [sum(r[:100]) for r in runs]
+        total = [sum(r) for r in runs]
+        last = statistics.mean(sum(r[-200:]) / 2 for r in runs)
+        print(
+            f"| {args.mix:g} | {label} | {statistics.mean(first):.1f} ± {_spread(first):.1f} "
+            f"| {statistics.mean(total):.1f} ± {_spread(total):.1f} | {last:.2f} % |",
+            flush=True,
+        )
 
 
 if __name__ == "__main__":

@@ -7,8 +7,7 @@ import math
 import torch
 
 from app.domain import N_ACTIONS
-
-N_INPUTS = 3
+from app.learner.inputs import N_INPUTS
 
 
 class Ensemble:
@@ -54,6 +53,14 @@ class Ensemble:
             bound = scale / math.sqrt(fan_in[name])
             view.uniform_(-bound, bound, generator=generator)
 
+    def shrink(self, factor: float) -> None:
+        """Weights of both layers and the hidden biases times ``factor``, the output biases times
+        its square: every logit is scaled by ``factor ** 2``, so the proposals stay and the
+        confidence falls, and the boundaries move as fast as a fresh network's."""
+        for name in ("w1", "b1", "w2"):
+            self.params[name].mul_(factor)
+        self.params["b2"].mul_(factor * factor)
+
     def logits(self, x: torch.Tensor) -> torch.Tensor:
         """Every member's logits: ``x (K, B, 3)``, or one shared input ``(3,)``, to ``(K, B, 3)``."""
         p = self.params
@@ -78,8 +85,6 @@ class Ensemble:
         dz1 = torch.bmm(dlogits, self.w2t).mul_(torch.sign(h))
         torch.bmm(x.transpose(1, 2), dz1, out=g["w1"])
         torch.sum(dz1, dim=1, keepdim=True, out=g["b1"])
-
-
 
     def adam_step(self, lr: float, beta1: float, beta2: float, eps: float) -> None:
         """One Adam step on every member from ``self.grad``: PyTorch's formulation (no weight

@@ -11,8 +11,8 @@ probabilities). The networks learn exactly as without it: their surprises are th
 
 The model: ``softmax(W x + b)`` on the raw inputs, centred at 0.5 and scaled by ``SCALE``,
 fitted by Newton's method (with a backtracking line search) on the ridge-penalised
-cross-entropy of the child's decisions, warm-started from the last fit: ``ITERATIONS`` Newton
-steps after each decision it got wrong, and every ``REFIT_EVERY`` decisions. numpy, float64,
+cross-entropy of the child's decisions, warm-started from the last fit: ``linear_iterations`` Newton
+steps after each decision it got wrong, and every ``linear_refit_every`` decisions. numpy, float64,
 no randomness: the same decisions give the same model, so a restored learner continues bit for bit.
 """
 
@@ -24,24 +24,19 @@ from typing import Any
 import numpy as np
 
 from app.domain import N_ACTIONS
-from app.learner.tree import score_young, tree_leads, tree_proposal, tree_window, young_tree
 
 N_FEATURES = 4  # three inputs and a constant
 _DIAGONAL = np.arange(N_ACTIONS)
 SCALE = 10.0
 """Inputs enter as ``(x - 0.5) * SCALE``: the boundaries the rule draws need weights of a few
 tens, which Newton's method reaches in a few steps from zero."""
-ITERATIONS = 3
-"""Newton steps per fit (warm-started: the fit moves little per decision)."""
-REFIT_EVERY = 10
-"""A decision the model got right is refitted on only every this many decisions (a mistake at once)."""
 
 
 class LinearPath:
     """The logistic model of the decisions since ``start`` (the first decision of this child)."""
 
-    def __init__(self, ridge: float) -> None:
-        self.ridge = ridge
+    def __init__(self, ridge: float = 1e-4, *, iterations: int = 3) -> None:
+        self.ridge, self.iterations = ridge, iterations
         self.theta = np.zeros((N_FEATURES, N_ACTIONS))
         self.start = 0
 
@@ -64,7 +59,7 @@ class LinearPath:
         f = _features(states)
         y = np.zeros((len(actions), N_ACTIONS))
         y[np.arange(len(actions)), actions] = 1.0
-        self.theta = _newton(f, y, self.theta, self.ridge, ITERATIONS)
+        self.theta = _newton(f, y, self.theta, self.ridge, self.iterations)
 
     def state_dict(self) -> dict[str, Any]:
         """The weights (float64, as a nested list) and the first decision they were fitted from."""
@@ -77,59 +72,6 @@ class LinearPath:
             return
         self.theta = np.asarray(state["theta"], dtype=np.float64).reshape(N_FEATURES, N_ACTIONS)
         self.start = int(state["start"])
-
-
-def propose(
-    learner: Any, x: Any, net: list[float], action: int, confidence: float
-) -> tuple[list[float], int, float]:
-    """The learner's proposal while it is new to the child: the tree's (``tree.py``) while it has
-    made no more mistakes on this child than the rest, else the linear path's beside the networks'."""
-    led = tree_led(learner, x)
-    if led is not None:
-        return led
-    first, path = learner._prior, learner._linear
-    if learner.decisions - first >= _window(learner) or path.start != first:
-        return net, action, confidence  # too late, or not yet fitted on this child
-    return combine(net, action, confidence, learner._linear.probabilities(x.numpy()))
-
-
-def tree_led(learner: Any, x: Any) -> tuple[list[float], int, float] | None:
-    """The tree's proposal if the tree makes it (it is in play and leads), else ``None``: then,
-    and only then, the proposal does not depend on the networks."""
-    tree = young_tree(learner)
-    if tree is not None and tree_leads(learner):
-        return tree_proposal(tree, x.numpy())
-    return None
-
-
-def follow(learner: Any, net_action: int, net_confidence: float) -> None:
-    """After a new decision: score the young tree against the rest on it (``tree.score_young``),
-    then refit the linear path, while it proposes. ``net_*``: the networks' proposal for it."""
-    n, first, path = learner.decisions, learner._prior, learner._linear
-    since = n - first
-    window, young = _window(learner), tree_window(learner)
-    if since <= 0 or (since > young and since >= window):
-        return
-    rows = learner._replay_np[first:n]
-    newest = rows[-1]
-    wanted = int(newest[3:].argmax())
-    linear = path.probabilities(newest[:3]) if path.start == first else None
-    if since <= young:  # the tree was in play for this decision
-        other = net_action
-        if linear is not None and since <= window:
-            other = combined_action(net_action, net_confidence, linear)
-        score_young(learner, newest[:3], wanted, other)
-    if since >= window:
-        return  # too late for the linear path
-    if linear is not None and int(linear.argmax()) == wanted and since % REFIT_EVERY:
-        return  # it was right and the fit moves little: refit on a mistake or now and then
-    path.fit(rows[:, :3], rows[:, 3:].argmax(axis=1), first)
-
-
-def _window(learner: Any) -> int:
-    """How many of a child's first decisions it proposes for (after a detected change: its own knob)."""
-    c = learner.config
-    return c.change_linear_decisions if learner.changes else c.linear_decisions
 
 
 def combine(

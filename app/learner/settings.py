@@ -1,183 +1,344 @@
-"""The sparc learner's settings: its config, and how it treats prior knowledge (``docs/learners.md``)."""
+"""The sparc learner's knobs: one config, every knob a constructor parameter, grouped by part.
+
+Each knob is declared once, with its default, the part of the learner it belongs to, the values it
+accepts and what it does; ``docs/learners.md``'s knob table is :func:`knob_table`'s output (a test
+keeps the two equal). The defaults are the ones measured there.
+"""
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from collections.abc import Callable
+from dataclasses import MISSING, dataclass, field, fields
 from typing import Any
 
-
-@dataclass(frozen=True, slots=True)
-class PriorSettings:
-    """How :meth:`SparcLearner.as_prior` treats what was learnt on earlier children.
-
-    Measured in ``docs/learners.md`` ("Starting from earlier children"); not in
-    :class:`SparcConfig`, so a learner's config (and a from-scratch learner) is untouched.
-    """
-
-    strength: float = 20.0
-    """Prior decisions make up ``strength / (strength + new)`` of each regular minibatch, where
-    ``new`` counts the new child's decisions: most of it at first, a few percent after 500."""
-    inputs: int = 10
-    """The input statistics count for at most this many decisions (their mean and deviation are
-    kept), so that they follow the new child's states within a few dozen steps."""
-    shrink: float = 0.3
-    """Weights of both layers and the hidden biases are multiplied by this, the output biases by
-    its square: every logit is scaled by ``shrink ** 2``, so the proposals are unchanged and the
-    confidence falls, and the boundaries move as fast as a fresh network's."""
-
-    def __post_init__(self) -> None:
-        _check("strength", self.strength, float, lambda v: v >= 0, "a non-negative number")
-        _check("inputs", self.inputs, int, lambda v: v > 0, "a positive integer")
-        _check("shrink", self.shrink, float, lambda v: 0 < v <= 1, "a number in (0, 1]")
+PARTS: dict[str, str] = {
+    "networks": "the network ensemble and its Adam (`ensemble.py`)",
+    "replay": "the replay of decisions and its minibatches (`replay.py`)",
+    "inputs": "the input standardiser (`inputs.py`)",
+    "schedule": "how many updates a decision gets",
+    "change": "the change detector (`change.py`) and what a detected change does",
+    "prior": "what becomes of earlier knowledge (`as_prior`, a detected change)",
+    "linear": "the linear expert (`linear.py`)",
+    "tree": "the tree expert (`tree.py`)",
+}
+"""The parts of the learner a knob can belong to, in the order the table lists them."""
 
 
-# ---------------------------------------------------------------------------------------------
-# Configuration
-# ---------------------------------------------------------------------------------------------
+def _positive(v: Any) -> bool:
+    return v > 0
+
+
+def _non_negative(v: Any) -> bool:
+    return v >= 0
+
+
+def _unit(v: Any) -> bool:
+    return 0 <= v <= 1
+
+
+def _half_open_unit(v: Any) -> bool:
+    return 0 <= v < 1
+
+
+def _shrink(v: Any) -> bool:
+    return 0 < v <= 1
+
+
+_WHAT: dict[Callable[[Any], bool], str] = {
+    _positive: "positive",
+    _non_negative: "non-negative",
+    _unit: "in [0, 1]",
+    _half_open_unit: "in [0, 1)",
+    _shrink: "in (0, 1]",
+}
+
+
+def knob(default: Any, part: str, ok: Callable[[Any], bool] | None, doc: str) -> Any:
+    """A config field: its default, its part, which values it accepts (``None``: a bool) and its doc."""
+    return field(default=default, metadata={"part": part, "ok": ok, "doc": " ".join(doc.split())})
 
 
 @dataclass(frozen=True, slots=True)
 class SparcConfig:
-    """The sparc learner's knobs; the defaults are the ones measured in ``docs/learners.md``."""
+    """The sparc learner's knobs (:func:`knob_table` lists them with their docs)."""
 
-    hidden: int = 32
-    """Hidden (ReLU) nodes of each member; the paper's nine are few for sharp boundaries."""
-    members: int = 5
-    """Networks in the ensemble; their disagreement lowers the confidence."""
-    learning_rate: float = 0.01
-    """Adam's step size."""
-    batch_size: int = 128
-    """Samples per member per update: the newest decision plus draws from past ones (all of
-    them, once each, while there are no more than this)."""
-    recent_share: float = 0.5
-    """Share of each minibatch drawn from the last ``recent_window`` decisions, the rest from all
-    of them. Where the supervisor now wants something else than before (a new child, a change
-    of mind), the recent decisions outvote the old ones instead of being drowned by them."""
-    recent_window: int = 200
-    """How many of the last decisions count as recent."""
-    updates_per_step: int = 1
-    """Adam updates per regular update round."""
-    update_every: int = 2
-    """A regular round every ``update_every`` decisions (surprises are learnt from at once)."""
-    surprise_updates: int = 8
-    """Extra updates, at once, when the executed action is not the one the learner proposed."""
-    normalise: bool = True
-    """Standardise each input by the running mean and standard deviation (Welford) of all the
-    decisions seen, so the region where the child's states gather spans the inputs' range."""
-    std_floor: float = 0.02
-    """Smallest standard deviation used to standardise (an input that barely moves is not blown up)."""
-    init_scale: float = 1.0
-    """Weights and biases start uniform in ``±init_scale / sqrt(fan_in)`` (PyTorch's default)."""
-    change_surprises: int = 4
-    """A change is detected when this many surprises fall within ``change_window`` decisions
-    (0: never): the supervisor's rule is no longer what was learnt. The decisions before the
-    window then become *prior* ones, as after :meth:`~app.learner.sparc.SparcLearner.as_prior`
-    (a share of each minibatch that shrinks as new decisions accumulate)."""
-    change_confident_surprises: int = 2
-    """A change is also detected when this many of the surprises in the window came at a
-    confidence of at least ``change_confident`` (0: only ``change_surprises`` counts). On a child
-    who does not change, surprises come where the learner is unsure (near a boundary); after a
-    change, where it was sure: this sees a change 2–3 decisions sooner, with no more false alarms."""
-    change_confident: float = 0.99
-    """The confidence from which a surprise counts for ``change_confident_surprises``."""
-    change_window: int = 10
-    """The window of decisions in which ``change_surprises`` surprises signal a change."""
-    change_gap: int = 150
-    """A change is detected only after a settled spell: over the ``change_gap`` decisions before
-    the window, at most ``change_settled`` of them surprised the learner (and at least this many
-    decisions after the start, the last change or :meth:`as_prior`: a new child surprises anyway).
-    Retraining on the shuffled decisions of several children seldom settles, so it seldom fires
-    there, and :meth:`as_prior` starts the count of changes again for the new child."""
-    change_settled: float = 0.06
-    """The largest share of surprises in the settled spell before a change."""
-    change_strength: float = 0.0
-    """The prior strength given to the decisions before a detected change (``PriorSettings``)."""
-    change_inputs: int = 1
-    """After a detected change the input statistics count for this many decisions (``PriorSettings``)."""
-    change_shrink: float = 0.3
-    """After a detected change the weights are shrunk by this (``PriorSettings``)."""
-    change_boost: int = 500
-    """For this many decisions after a detected change, a regular round after every decision
-    (not every ``update_every``) and ``change_boost_surprises`` updates after a surprise."""
-    change_boost_surprises: int = 32
-    """Updates after a surprise during the ``change_boost`` (``surprise_updates`` otherwise)."""
-    supersede_radius: float = 0.0
-    """When the executed action surprises the learner, the prior decisions within this distance
-    of it (in standardised inputs) that chose another action leave the replay: the new child's
-    decision supersedes the earlier children's where they disagree, the rest is kept (0: never)."""
-    linear_decisions: int = 300
-    """For this many of a child's first decisions (from the start or :meth:`as_prior`; after a
-    detected change ``change_linear_decisions``) a logistic model fitted on them proposes beside
-    the networks, and the more confident of the two wins where they disagree
-    (``app/learner/linear.py``; 0: never)."""
-    change_linear_decisions: int = 50
-    """``linear_decisions`` after a detected change (0: the networks alone): the networks keep the
-    old child's structure, shrunk, and learn the new decisions as a fresh learner would, so the
-    linear model helps for less long than on a new child (``docs/learners.md``)."""
-    linear_ridge: float = 1e-4
-    """The ridge penalty of that logistic model (on every weight, the inputs scaled to ±5)."""
-    tree_decisions: int = 300
-    """For this many of a child's first decisions (counted as ``linear_decisions``) a
-    classification tree grown on them proposes ahead of the linear path and the networks, while
-    it has made at most ``tree.SLACK`` more mistakes on the child than they (``app/learner/tree.py``;
-    0: never, also after a change)."""
-    change_tree_decisions: int = 500
-    """``tree_decisions`` after a detected change: the tree's hand-over to the networks at 300
-    decisions cost 3–3.6 interventions in the 200 after it (``docs/learners.md``, fourth round)."""
-    change_tree_keep: int = 500
-    """After a detected change a second tree, grown on the new decisions and on up to this many
-    of the decisions before the change that none of them contradicts, competes with the tree of
-    the new decisions alone: it proposes while it has made fewer mistakes since the change (0: no
-    such tree; ``docs/learners.md``, the fourth round)."""
-    change_tree_radius: float = 0.1
-    """An old decision is contradicted by a new one of another action within this distance on
-    every input (raw inputs), for ``change_tree_keep``."""
-    beta1: float = 0.9
-    """Adam's first-moment decay."""
-    beta2: float = 0.999
-    """Adam's second-moment decay."""
-    eps: float = 1e-8
-    """Adam's denominator floor."""
+    # -- networks ----------------------------------------------------------------------------
+    hidden: int = knob(
+        32,
+        "networks",
+        _positive,
+        "Hidden (ReLU) nodes of each member; the paper's nine are few for sharp boundaries.",
+    )
+    members: int = knob(
+        5,
+        "networks",
+        _positive,
+        "Networks in the ensemble; their disagreement lowers the confidence.",
+    )
+    learning_rate: float = knob(0.01, "networks", _positive, "Adam's step size.")
+    beta1: float = knob(0.9, "networks", _half_open_unit, "Adam's first-moment decay.")
+    beta2: float = knob(0.999, "networks", _half_open_unit, "Adam's second-moment decay.")
+    eps: float = knob(1e-8, "networks", _positive, "Adam's denominator floor.")
+    init_scale: float = knob(
+        1.0,
+        "networks",
+        _positive,
+        "Weights and biases start uniform in ±init_scale / sqrt(fan_in) (PyTorch's default).",
+    )
+    # -- replay ------------------------------------------------------------------------------
+    batch_size: int = knob(
+        128,
+        "replay",
+        _positive,
+        "Samples per member per update: the newest decision plus draws from past ones (all of them, once "
+        "each, while there are no more than this).",
+    )
+    recent_share: float = knob(
+        0.5,
+        "replay",
+        _unit,
+        "Share of each minibatch drawn from the last recent_window decisions, the rest from all of them "
+        "(by recency with a half_life): where the supervisor now wants something else, the recent "
+        "decisions outvote the old ones.",
+    )
+    recent_window: int = knob(200, "replay", _positive, "How many of the last decisions count as recent.")
+    half_life: int = knob(
+        0,
+        "replay",
+        _non_negative,
+        "The rest of each minibatch draws a decision of age a with weight 2^(-a / half_life) (0: every "
+        "decision alike): a child who drifts slowly is followed, old decisions no longer outvoting the "
+        "current ones.",
+    )
+    # -- inputs ------------------------------------------------------------------------------
+    normalise: bool = knob(
+        True,
+        "inputs",
+        None,
+        "Standardise each input by the running mean and standard deviation (Welford) of the decisions "
+        "seen, so the region where the child's states gather spans the inputs' range.",
+    )
+    std_floor: float = knob(
+        0.02,
+        "inputs",
+        _positive,
+        "Smallest standard deviation used to standardise (an input that barely moves is not blown up).",
+    )
+    # -- schedule ----------------------------------------------------------------------------
+    update_every: int = knob(
+        2,
+        "schedule",
+        _positive,
+        "A regular update every update_every decisions (after a surprise the extra updates come at once).",
+    )
+    surprise_updates: int = knob(
+        8,
+        "schedule",
+        _non_negative,
+        "Extra updates, at once, when the executed action is not the one proposed, times the confidence "
+        "it was proposed at: a surprise where the learner was sure (a change, a new region) is learnt "
+        "from at once, one near a boundary it was unsure of (noise, a fine boundary) hardly.",
+    )
+    boost: int = knob(
+        500,
+        "schedule",
+        _non_negative,
+        "For this many decisions after a detected change, a regular update after every decision and "
+        "boost_surprise_updates after a surprise.",
+    )
+    boost_surprise_updates: int = knob(32, "schedule", _non_negative, "surprise_updates during the boost.")
+    forget_updates: int = knob(
+        32,
+        "schedule",
+        _non_negative,
+        "Updates right after a decision is forgotten (SparcLearner.forget): the best of 0, 8, 32 and 64 "
+        "in bench/assist.py.",
+    )
+    # -- change ------------------------------------------------------------------------------
+    change_surprises: int = knob(
+        4,
+        "change",
+        _non_negative,
+        "A change is detected when this many surprises fall within change_window decisions (0: never).",
+    )
+    change_confident_surprises: int = knob(
+        2,
+        "change",
+        _non_negative,
+        "A change is also detected when this many surprises in the window came at a confidence of at "
+        "least change_confident (0: only change_surprises counts): after a change surprises come where "
+        "the learner was sure, 2-3 decisions sooner.",
+    )
+    change_confident: float = knob(
+        0.99,
+        "change",
+        _unit,
+        "The confidence from which a surprise counts for change_confident_surprises.",
+    )
+    change_window: int = knob(
+        10,
+        "change",
+        _positive,
+        "The window of decisions in which the surprises signal a change.",
+    )
+    change_gap: int = knob(
+        150,
+        "change",
+        _non_negative,
+        "A change is detected only after a settled spell of this many decisions before the window (and "
+        "this many after the start, the last change or as_prior).",
+    )
+    change_settled: float = knob(
+        0.06,
+        "change",
+        _unit,
+        "The largest share of surprises in the settled spell.",
+    )
+    supersede_radius: float = knob(
+        0.0,
+        "change",
+        _non_negative,
+        "On a surprise, prior decisions within this distance of it (standardised inputs) that chose "
+        "another action leave the replay (0: never).",
+    )
+    # -- prior -------------------------------------------------------------------------------
+    prior_strength: float = knob(
+        20.0,
+        "prior",
+        _non_negative,
+        "After as_prior the earlier children's decisions make up strength / (strength + new) of each "
+        "minibatch, new counting the new child's decisions (after a detected change: none).",
+    )
+    prior_inputs: int = knob(
+        10,
+        "prior",
+        _positive,
+        "After as_prior the input statistics count for at most this many decisions (mean and deviation "
+        "kept), so they follow the new child's states.",
+    )
+    change_inputs: int = knob(1, "prior", _positive, "prior_inputs after a detected change.")
+    shrink: float = knob(
+        0.3,
+        "prior",
+        _shrink,
+        "After as_prior or a detected change the weights of both layers and the hidden biases are "
+        "multiplied by this, the output biases by its square: the proposals stay, the confidence falls, "
+        "the boundaries move as fast as a fresh network's.",
+    )
+    # -- linear ------------------------------------------------------------------------------
+    linear_decisions: int = knob(
+        300,
+        "linear",
+        _non_negative,
+        "For this many of a child's first decisions (from the start or as_prior) a logistic model of them"
+        " proposes beside the networks, the more confident of the two where they disagree (0: never).",
+    )
+    change_linear_decisions: int = knob(
+        50,
+        "linear",
+        _non_negative,
+        "linear_decisions after a detected change.",
+    )
+    linear_ridge: float = knob(
+        1e-4,
+        "linear",
+        _positive,
+        "The ridge penalty of that logistic model (on every weight, the inputs scaled to ±5).",
+    )
+    linear_iterations: int = knob(
+        3,
+        "linear",
+        _positive,
+        "Newton steps per fit (warm-started: the fit moves little per decision).",
+    )
+    linear_refit_every: int = knob(
+        10,
+        "linear",
+        _positive,
+        "A decision the model got right refits it only every this many decisions (a mistake at once).",
+    )
+    # -- tree --------------------------------------------------------------------------------
+    tree_decisions: int = knob(
+        300,
+        "tree",
+        _non_negative,
+        "For this many of a child's first decisions a classification tree of them proposes ahead of the "
+        "rest while it has made at most tree_slack more mistakes on the child than they (0: never, also "
+        "after a change).",
+    )
+    change_tree_decisions: int = knob(500, "tree", _non_negative, "tree_decisions after a detected change.")
+    change_tree_keep: int = knob(
+        500,
+        "tree",
+        _non_negative,
+        "After a detected change a second tree, of the new decisions and up to this many before the "
+        "change that none of them contradicts, proposes while it has made fewer mistakes since the change"
+        " (0: no such tree).",
+    )
+    change_tree_radius: float = knob(
+        0.1,
+        "tree",
+        _non_negative,
+        "An old decision is contradicted by a new one of another action within this distance on every "
+        "input (raw inputs).",
+    )
+    tree_slack: int = knob(
+        1,
+        "tree",
+        _non_negative,
+        "How many more mistakes on the child than the rest the tree may have made and still propose (0, 1"
+        " and 2 measured).",
+    )
+    tree_regrow_every: int = knob(
+        10,
+        "tree",
+        _positive,
+        "A decision the tree got right, outside every gap, regrows it only every this many decisions.",
+    )
+    tree_max_depth: int = knob(
+        12,
+        "tree",
+        _positive,
+        "Deeper nodes are leaves (the most frequent action): a bound on the cost per decision.",
+    )
 
     def __post_init__(self) -> None:
-        for name in ("hidden", "members", "batch_size", "updates_per_step", "update_every", "recent_window"):
-            _check(name, getattr(self, name), int, lambda v: v > 0, "a positive integer")
-        _check("surprise_updates", self.surprise_updates, int, lambda v: v >= 0, "a non-negative integer")
-        for name in (
-            "change_surprises",
-            "change_gap",
-            "change_boost",
-            "change_boost_surprises",
-            "change_confident_surprises",
-            "linear_decisions",
-            "tree_decisions",
-            "change_tree_decisions",
-            "change_tree_keep",
-            "change_linear_decisions",
-        ):
-            _check(name, getattr(self, name), int, lambda v: v >= 0, "a non-negative integer")
-        _check("change_window", self.change_window, int, lambda v: v > 0, "a positive integer")
-        _check("change_confident", self.change_confident, float, lambda v: 0 <= v <= 1, "a number in [0, 1]")
-        _check("change_settled", self.change_settled, float, lambda v: 0 <= v <= 1, "a number in [0, 1]")
-        _check("change_strength", self.change_strength, float, lambda v: v >= 0, "a non-negative number")
-        for name in ("change_tree_radius", "supersede_radius"):
-            _check(name, getattr(self, name), float, lambda v: v >= 0, "a non-negative number")
-        _check("change_inputs", self.change_inputs, int, lambda v: v > 0, "a positive integer")
-        _check("change_shrink", self.change_shrink, float, lambda v: 0 < v <= 1, "a number in (0, 1]")
-        for name in ("learning_rate", "init_scale", "eps", "std_floor", "linear_ridge"):
-            _check(name, getattr(self, name), float, lambda v: v > 0, "a positive number")
-        _check("recent_share", self.recent_share, float, lambda v: 0 <= v <= 1, "a number in [0, 1]")
-        for name in ("beta1", "beta2"):
-            _check(name, getattr(self, name), float, lambda v: 0 <= v < 1, "a number in [0, 1)")
-        if not isinstance(self.normalise, bool):
-            raise ValueError(f"normalise must be true or false, got {self.normalise!r}")
+        for f in fields(self):
+            value, ok = getattr(self, f.name), f.metadata["ok"]
+            if ok is None:
+                if not isinstance(value, bool):
+                    raise ValueError(f"{f.name} must be true or false, got {value!r}")
+                continue
+            numeric = (int, float) if isinstance(f.default, float) else (int,)
+            if isinstance(value, bool) or not isinstance(value, numeric) or not ok(value):
+                kind = "a number" if isinstance(f.default, float) else "an integer"
+                raise ValueError(f"{f.name} must be {kind} {_WHAT[ok]}, got {value!r}")
+
+    @classmethod
+    def from_saved(cls, saved: dict[str, Any]) -> SparcConfig:
+        """The config of a saved state, written by this version or an earlier one (whose retired
+        knobs are dropped or renamed: their defaults are this version's behaviour)."""
+        renamed = {"change_boost": "boost", "change_boost_surprises": "boost_surprise_updates"}
+        known = {f.name for f in fields(cls)}
+        values = {renamed.get(k, k): v for k, v in saved.items()}
+        return cls(**{k: v for k, v in values.items() if k in known})
 
 
-def _check(name: str, value: Any, kind: type, ok: Any, what: str) -> None:
-    numeric = (int, float) if kind is float else (int,)
-    if isinstance(value, bool) or not isinstance(value, numeric) or not ok(value):
-        raise ValueError(f"{name} must be {what}, got {value!r}")
+RETIRED: dict[str, str] = {
+    "updates_per_step": "always 1: update_every sets how often the regular updates come",
+    "change_strength": "always 0: after a detected change the old decisions are not drawn",
+    "change_shrink": "one shrink for as_prior and a detected change (both were 0.3)",
+    "strength, inputs, shrink (PriorSettings)": "prior_strength, prior_inputs, shrink",
+}
+"""Knobs of earlier versions and what became of them (``from_saved`` drops them)."""
 
 
-# ---------------------------------------------------------------------------------------------
-# The ensemble: every member's parameters live in one flat tensor (one Adam update for all)
+def knob_table() -> str:
+    """The markdown table of every knob: part, name, default, what it does."""
+    lines = ["| part | knob | default | what it does |", "|---|---|---:|---|"]
+    for part in PARTS:
+        for f in fields(SparcConfig):
+            if f.metadata["part"] == part:
+                assert f.default is not MISSING
+                lines.append(f"| {part} | `{f.name}` | {f.default!r} | {f.metadata['doc']} |")
+    return "\n".join(lines)

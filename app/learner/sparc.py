@@ -2,61 +2,85 @@
 
 What it keeps from the paper: three inputs, one output per action, the executed action as the
 label of each decision (+1 for it, -1 for the others: here the class of a softmax), and
-winner-takes-all. What it adds, each to cut interventions (``docs/learners.md`` measures them):
+winner-takes-all. What it adds, each to cut interventions (``docs/learners.md`` measures them),
+each a part with its own file and tests:
 
-1. **Replay of past decisions**, as in the method's later work: every decision is kept; every
-   update trains on the newest one plus draws from the recent ones and from all of them, so an
-   early correction is never forgotten, the last label does not drown the others, and when the
-   supervisor's wishes change the recent decisions outvote the old ones.
-2. **Adam on cross-entropy**: fast on the sharp boundaries a supervisor's rule draws, and
-   cross-entropy keeps pushing each boundary to the middle between the classes.
-3. **Standardised inputs** (running mean and deviation of the decisions seen): the states a
-   supervised child visits gather near the supervisor's boundaries; this spreads them out.
-4. **More updates after a surprise** (the action that ran is not the one it would have proposed).
-5. **An ensemble** of ``members`` networks batched with ``torch.baddbmm``, each drawing its own
-   minibatches: the proposal is the winner of their mean probabilities, the confidence the
-   margin between the two best (low when the members disagree and when each is unsure).
-6. **A strong start while new to a child**: a tree (``tree.py``), a logistic model (``linear.py``).
+1. **The replay** (:class:`~app.learner.replay.Replay`): every decision is kept; every update
+   trains on the newest one plus draws from the recent ones and from all of them (by recency
+   with a half-life), so an early correction is never forgotten and, when the supervisor's wishes
+   change, the recent decisions outvote the old ones.
+2. **The networks** (:class:`~app.learner.ensemble.Ensemble`): ``members`` MLPs batched with
+   ``torch.baddbmm``, Adam on cross-entropy; the proposal is the winner of their mean
+   probabilities, the confidence the margin between the two best.
+3. **The input standardiser** (:class:`~app.learner.inputs.Standardiser`).
+4. **The schedule**: a regular update every ``update_every`` decisions, more after a surprise
+   (the action that ran is not the one proposed), in proportion to how sure the proposal was.
+5. **The change detector** (:class:`~app.learner.change.ChangeDetector`): after a detected change
+   the decisions before it become *prior* ones, as after :meth:`SparcLearner.as_prior`.
+6. **The experts** beside the networks while the learner is new to a child: a tree
+   (:class:`~app.learner.tree.TreeExpert`) and a logistic model
+   (:class:`~app.learner.linear.LinearPath`); :meth:`SparcLearner.propose` says who proposes.
 
-A learner trained on earlier children starts a new one with :meth:`SparcLearner.as_prior`
-(``sparc retrain`` saves its models so marked): the decisions so far become *prior* ones, whose
-share of each minibatch shrinks as the new child's decisions accumulate; the input statistics
-count for a few decisions only; the weights are shrunk (the proposals stay, the confidence
-falls) so that they move fast; and surprises are learnt from the new child's decisions only.
+Where the learner is with its child is a :class:`Phase`, computed once per decision.
 
 It knows nothing of the supervisor's rule or of the child: only that observations are three
-numbers. The passes are torch ops under ``torch.no_grad()``, checked against autograd and Adam.
+numbers. The passes are public torch ops under ``torch.no_grad()``, checked against autograd
+and ``torch.optim.Adam``.
 """
 
 from __future__ import annotations
 
-import math
+from dataclasses import asdict, dataclass
+from enum import StrEnum
 from typing import Any
 
 import numpy as np
 import torch
 
 from app.domain import N_ACTIONS, Proposal
-from app.learner.adapt import (
-    load_change_state,
-    mark_prior,
-    restart_watch,
-    schedule,
-    supersede,
-    watch_for_change,
-)
 from app.learner.base import as_input, seeded_generator
-from app.learner.ensemble import N_INPUTS, Ensemble
-from app.learner.linear import LinearPath, follow, propose
-from app.learner.saved import restore, state_of
-from app.learner.settings import PriorSettings, SparcConfig
-from app.learner.tree import load_tree_state
+from app.learner.change import ChangeDetector
+from app.learner.ensemble import Ensemble
+from app.learner.inputs import N_INPUTS, Standardiser
+from app.learner.linear import LinearPath, combine, combined_action
+from app.learner.replay import Replay
+from app.learner.settings import SparcConfig
+from app.learner.tree import TreeExpert, Window, tree_proposal
 
-#: Adam updates right after a decision is forgotten (``SparcLearner.forget``): the best of 0, 8,
-#: 32 and 64 in ``bench/assist.py`` (``docs/supervision.md``).
-FORGET_UPDATES = 32
+__all__ = ["N_INPUTS", "Ensemble", "Phase", "PhaseKind", "SparcConfig", "SparcLearner"]
 
-__all__ = ["FORGET_UPDATES", "N_INPUTS", "Ensemble", "PriorSettings", "SparcConfig", "SparcLearner"]
+
+class PhaseKind(StrEnum):
+    """Where the learner is with its child."""
+
+    NEW = "new"
+    """The child's first decisions (from the start or :meth:`SparcLearner.as_prior`)."""
+    AFTER_CHANGE = "after change"
+    """Since a detected change."""
+
+
+@dataclass(frozen=True, slots=True)
+class Phase:
+    """Where the learner is with its child, and what that means for its experts and updates."""
+
+    kind: PhaseKind
+    first: int
+    """The child's first decision in the replay (the prior ones come before)."""
+    decisions: int
+    """Decisions kept."""
+    clock: int
+    """Decisions learnt from, ever."""
+    boost: bool
+    """Within ``boost`` decisions of a detected change: more updates."""
+    linear_decisions: int
+    """For how many of the child's first decisions the linear expert proposes."""
+    tree: Window
+    """What the tree expert needs to know."""
+
+    @property
+    def since(self) -> int:
+        """Decisions of this child kept."""
+        return self.decisions - self.first
 
 
 def _winner(probs: list[float]) -> tuple[int, float]:
@@ -65,8 +89,18 @@ def _winner(probs: list[float]) -> tuple[int, float]:
     return max(range(N_ACTIONS), key=probs.__getitem__), min(1.0, max(0.0, ranked[0] - ranked[1]))
 
 
+@dataclass(frozen=True, slots=True)
+class _Guess:
+    """The networks' proposal for one input (``learn`` on the same input then knows at once
+    whether, and how sure, it was surprised)."""
+
+    values: list[float]
+    action: int
+    confidence: float
+
+
 class SparcLearner:
-    """Propose from the ensemble's mean probabilities; learn with Adam on replayed decisions."""
+    """Propose from the experts and the networks; learn with Adam on replayed decisions."""
 
     name = "sparc"
 
@@ -80,65 +114,93 @@ class SparcLearner:
     def _build(self) -> None:
         c = self.config
         self.net = Ensemble(c.members, c.hidden)
-        self.decisions = 0
+        self.replay = Replay(
+            members=c.members,
+            batch_size=c.batch_size,
+            recent_share=c.recent_share,
+            recent_window=c.recent_window,
+            half_life=c.half_life,
+        )
+        self.inputs = Standardiser(enabled=c.normalise, floor=c.std_floor)
+        self.detector = ChangeDetector(
+            surprises=c.change_surprises,
+            confident_surprises=c.change_confident_surprises,
+            confident=c.change_confident,
+            window=c.change_window,
+            gap=c.change_gap,
+            settled=c.change_settled,
+        )
+        self.linear = LinearPath(c.linear_ridge, iterations=c.linear_iterations)
+        self.tree = TreeExpert(
+            self.replay,
+            keep=c.change_tree_keep,
+            radius=c.change_tree_radius,
+            slack=c.tree_slack,
+            regrow_every=c.tree_regrow_every,
+            max_depth=c.tree_max_depth,
+        )
         self.surprises = 0
+        self.superseded = 0
+        """Prior decisions dropped by ``supersede_radius``."""
         self.clock = 0
         """Decisions learnt from, ever (the replay may have dropped some)."""
-        load_change_state(self, {})
-        # Every past decision, one row each: the raw input, then the one-hot executed action.
-        self._replay = torch.zeros((0, N_INPUTS + N_ACTIONS))
-        self._grow(256)
-        self._eye = torch.eye(N_ACTIONS)
-        # Running input statistics (Welford), as python floats: three values are cheaper there.
-        self._seen = 0
-        self._mean = [0.0] * N_INPUTS
-        self._m2 = [0.0] * N_INPUTS
-        # x -> (x - mean) / std as one addcmul over a replay row: offset + row * scale (the
-        # one-hot part passes through with offset 0 and scale 1).
-        self._offset = torch.zeros(N_INPUTS + N_ACTIONS)
-        self._scale = torch.ones(N_INPUTS + N_ACTIONS)
-        # numpy views of the same memory, for cheap writes of a few values (plumbing, not maths).
-        self._offset_np, self._scale_np = self._offset.numpy(), self._scale.numpy()
-        # Views for a bare input (3 values) and for a replay row (6), by width.
-        self._affine = {
-            N_INPUTS: (self._offset[:N_INPUTS], self._scale[:N_INPUTS]),
-            N_INPUTS + N_ACTIONS: (self._offset, self._scale),
-        }
-        # Minibatch column j draws uniformly from [low[j], low[j] + span[j]): column 0 is the
-        # newest decision, the next ones the recent window, the rest every past decision.
-        self._low = torch.zeros(c.batch_size, dtype=torch.float64)
-        self._span = torch.zeros(c.batch_size, dtype=torch.float64)
-        self._low_np, self._span_np = self._low.numpy(), self._span.numpy()
-        self._recent_columns = round((c.batch_size - 1) * c.recent_share)
-        self._cache: tuple[list[float], int, float] | None = None
-        # The first ``_prior`` decisions of the replay came from earlier children (as_prior).
-        self._prior = 0
-        self._prior_strength = 0.0
-        self._only_new = False
-        self._linear = LinearPath(c.linear_ridge)
-        load_tree_state(self, None)  # no young tree yet, no mistakes scored (tree.py)
+        self._guess: _Guess | None = None
+
+    # -- where the learner is ----------------------------------------------------------------
+
+    def phase(self) -> Phase:
+        """Where the learner is with its child now."""
+        c, r = self.config, self.replay
+        since = self.detector.since_change(self.clock)
+        after = since is not None
+        tree_length = c.change_tree_decisions if after and c.tree_decisions else c.tree_decisions
+        window = Window(
+            r.prior, r.decisions, self.clock, tree_length, bool(after and c.change_tree_keep and r.prior)
+        )
+        return Phase(
+            PhaseKind.AFTER_CHANGE if after else PhaseKind.NEW,
+            r.prior,
+            r.decisions,
+            self.clock,
+            since is not None and since < c.boost,
+            c.change_linear_decisions if after else c.linear_decisions,
+            window,
+        )
 
     # -- propose ----------------------------------------------------------------------------
 
     def _mean_probabilities(self, x: torch.Tensor) -> list[float]:
         with torch.no_grad():
-            total = torch.softmax(self.net.logits(self._normalised(x)), dim=2).sum(dim=0)
+            total = torch.softmax(self.net.logits(self.inputs(x)), dim=2).sum(dim=0)
         k = self.config.members
         return [q / k for q in total.tolist()[0]]
 
     def propose(self, obs: np.ndarray) -> Proposal:
-        """The winner of the members' mean probabilities; scores are ``2p - 1``, in [-1, 1].
+        """The proposal of whoever proposes now; scores are ``2p - 1``, in [-1, 1].
 
-        The confidence is the margin between the two best mean probabilities: it is low when
-        the members disagree as well as when each of them is unsure.
+        Who proposes: while new to the child, the tree while it leads (:meth:`TreeExpert.leads`);
+        else, within ``linear_decisions`` of the child's start, the more confident of the linear
+        expert and the networks where they disagree; else the networks. The networks' confidence
+        is the margin between their two best mean probabilities: low when the members disagree
+        as well as when each of them is unsure.
         """
         x = as_input(obs)
-        probs = self._mean_probabilities(x)
-        action, confidence = _winner(probs)
-        # learn() on the same observation then knows at once whether (and how sure) it is surprised.
-        self._cache = (x.tolist(), action, confidence)
-        probs, action, confidence = propose(self, x, probs, action, confidence)
+        net = self._mean_probabilities(x)
+        action, confidence = _winner(net)
+        self._guess = _Guess(x.tolist(), action, confidence)
+        probs, action, confidence = self._choose(self.phase(), x.numpy(), net, action, confidence)
         return Proposal(action, tuple(2.0 * q - 1.0 for q in probs), confidence)
+
+    def _choose(
+        self, phase: Phase, x: np.ndarray, net: list[float], action: int, confidence: float
+    ) -> tuple[list[float], int, float]:
+        """Who proposes (see :meth:`propose`): probabilities, action and confidence."""
+        tree = self.tree.current(phase.tree)
+        if tree is not None and self.tree.leads(phase.first):
+            return tree_proposal(tree, x)
+        if phase.since >= phase.linear_decisions or self.linear.start != phase.first:
+            return net, action, confidence  # too late, or not yet fitted on this child
+        return combine(net, action, confidence, self.linear.probabilities(x))
 
     # -- learn -------------------------------------------------------------------------------
 
@@ -146,11 +208,10 @@ class SparcLearner:
         """Keep the decision, then a few Adam updates on replayed ones (more after a surprise)."""
         extra, regular = self._keep(obs, executed_action)
         with torch.no_grad():
-            for i in range(regular + extra):
-                # After a surprise, the extra updates learn from the new child's decisions only.
-                self._only_new = self._prior > 0 and i >= regular
+            for _ in range(regular):
                 self._update()
-        self._only_new = False
+            for _ in range(extra):  # after a surprise: from the new child's decisions only
+                self._update(only_new=True)
 
     def _keep(self, obs: np.ndarray, executed_action: int) -> tuple[int, int]:
         """Keep the decision and watch for a change: the surprise and the regular updates due."""
@@ -158,23 +219,73 @@ class SparcLearner:
         if not 0 <= action < N_ACTIONS:
             raise ValueError(f"executed_action must be 0..{N_ACTIONS - 1}, got {executed_action!r}")
         x = as_input(obs)
-        cached, self._cache = self._cache, None
-        if cached is not None and cached[0] == x.tolist():
-            predicted, confidence = cached[1], cached[2]
+        values = x.tolist()
+        guess, self._guess = self._guess, None
+        if guess is not None and guess.values == values:
+            predicted, confidence = guess.action, guess.confidence
         else:
             predicted, confidence = _winner(self._mean_probabilities(x))
-        self._store(x, action)
+        self.replay.add(values, action)
+        self.inputs.add(values)
         self.clock += 1
-        due = self.decisions % self.config.update_every == 0  # before supersede moves the count
-        if predicted != action:
+        c = self.config
+        due = self.replay.decisions % c.update_every == 0  # before supersede moves the count
+        surprised = predicted != action
+        if surprised:
             self.surprises += 1
-            watch_for_change(self, confidence)
-            if self.config.supersede_radius > 0 and self._prior:
-                supersede(self, action)
-        follow(self, predicted, confidence)
-        return schedule(self, predicted != action, due)
+            if self.detector.update(self.clock, confidence):
+                self._changed()
+            if c.supersede_radius > 0 and self.replay.prior:
+                self.superseded += self.replay.supersede(c.supersede_radius, self.inputs)
+        phase = self.phase()
+        self._follow(phase, predicted, confidence)
+        if phase.boost:
+            return (c.boost_surprise_updates if surprised else 0), 1
+        return (c.surprise_updates if surprised else 0), int(due)
+
+    def _changed(self) -> None:
+        """A detected change: the decisions before the run of surprises become prior ones (not
+        drawn), the input statistics short and the weights shrunk."""
+        c = self.config
+        before = self.replay.decisions - (self.clock - self.detector.run_start) - 1
+        if before > self.replay.prior:
+            self._mark_prior(before, 0.0, c.change_inputs)
+
+    def _follow(self, phase: Phase, net_action: int, net_confidence: float) -> None:
+        """After a new decision: score the tree against the rest on it, then refit the linear
+        expert, while they are in play. ``net_*``: the networks' proposal for it."""
+        since, window, young = phase.since, phase.linear_decisions, phase.tree.length
+        if since <= 0 or (since > young and since >= window):
+            return
+        first, n = phase.first, phase.decisions
+        newest = self.replay.rows(n - 1, n)[0]
+        wanted = int(newest[N_INPUTS:].argmax())
+        fitted = self.linear.start == first
+        linear = self.linear.probabilities(newest[:N_INPUTS]) if fitted else None
+        if since <= young:  # the tree was in play for this decision
+            other = net_action
+            if linear is not None and since <= window:
+                other = combined_action(net_action, net_confidence, linear)
+            self.tree.score(phase.tree, newest[:N_INPUTS], wanted, other)
+        if since >= window:
+            return  # too late for the linear expert
+        if linear is not None and int(linear.argmax()) == wanted and since % self.config.linear_refit_every:
+            return  # it was right and the fit moves little: refit on a mistake or now and then
+        self.linear.fit(self.replay.states(first, n), self.replay.actions(first, n), first)
+
+    def _update(self, *, only_new: bool = False) -> None:
+        """One Adam step (PyTorch's formulation, no weight decay) on every member at once."""
+        c = self.config
+        rows = self.inputs(self.replay.minibatch(self._generator, only_new=only_new))
+        self.net.backward(rows[..., :N_INPUTS], rows[..., N_INPUTS:])
+        self.net.adam_step(c.learning_rate, c.beta1, c.beta2, c.eps)
 
     # -- a new child -------------------------------------------------------------------------
+
+    @property
+    def decisions(self) -> int:
+        """Decisions kept (prior ones included)."""
+        return self.replay.decisions
 
     @property
     def updates(self) -> int:
@@ -182,23 +293,34 @@ class SparcLearner:
         return self.net.steps
 
     @property
-    def prior_decisions(self) -> int:
-        """How many of the kept decisions are prior ones (0 unless :meth:`as_prior` was called)."""
-        return self._prior
+    def changes(self) -> int:
+        """Changes of the child detected (since the start or :meth:`as_prior`)."""
+        return self.detector.changes
 
-    def as_prior(self, settings: PriorSettings | None = None) -> None:
+    @property
+    def prior_decisions(self) -> int:
+        """How many of the kept decisions are prior ones (0 unless :meth:`as_prior` was called
+        or a change was detected)."""
+        return self.replay.prior
+
+    def as_prior(self) -> None:
         """Treat everything learnt so far as prior knowledge for a new child.
 
         Call it once training on earlier children is over (``sparc retrain`` does): the kept
-        decisions become prior ones, drawn less and less as the new child's accumulate; the
-        input statistics keep their mean and deviation but count for ``settings.inputs``
-        decisions; the weights are shrunk (see :class:`PriorSettings`). Proposals do not change;
+        decisions become prior ones, drawn less and less as the new child's accumulate
+        (``prior_strength``); the input statistics keep their mean and deviation but count for
+        ``prior_inputs`` decisions; the weights are shrunk (``shrink``). Proposals do not change;
         the confidence falls. Uses no randomness; part of :meth:`state_dict`.
         """
-        s = settings or PriorSettings()
-        mark_prior(self, self.decisions, s)
-        restart_watch(self, new_child=True)  # a new child surprises anyway; none of its changes seen
-        self._cache = None
+        c = self.config
+        self._mark_prior(self.replay.decisions, c.prior_strength, c.prior_inputs)
+        self.detector.restart(self.clock, new_child=True)  # a new child surprises anyway
+        self._guess = None
+
+    def _mark_prior(self, decisions: int, strength: float, inputs: int) -> None:
+        self.replay.mark_prior(decisions, strength)
+        self.inputs.shorten(inputs)
+        self.net.shrink(self.config.shrink)
 
     # -- forgetting (docs/supervision.md) -----------------------------------------------------
 
@@ -206,26 +328,18 @@ class SparcLearner:
         """Drop the newest kept decision of this child equal to ``(obs, executed_action)``; relearn.
 
         The decision leaves the replay, so it is never drawn again; then ``relearn`` Adam updates
-        (default :data:`FORGET_UPDATES`) on the decisions that remain move the weights away from
-        it at once. The input statistics keep the state (it was visited; only its label was wrong).
+        (default ``forget_updates``) on the decisions that remain move the weights away from it
+        at once. The input statistics keep the state (it was visited; only its label was wrong).
         The updates draw from the learner's own generator: the same calls give the same learner,
         bit for bit. Returns whether such a decision was kept (prior decisions are never matched).
         """
         action = int(executed_action)
         if not 0 <= action < N_ACTIONS:
             raise ValueError(f"executed_action must be 0..{N_ACTIONS - 1}, got {executed_action!r}")
-        n, first = self.decisions, self._prior
-        rows = self._replay[first:n]
-        match = (rows[:, :N_INPUTS] == as_input(obs)).all(dim=1) & (rows[:, N_INPUTS + action] == 1.0)
-        hits = torch.nonzero(match).flatten()
-        if hits.numel() == 0:
+        if not self.replay.forget(as_input(obs), action):
             return False
-        i = first + int(hits[-1])
-        self._replay[i : n - 1] = self._replay[i + 1 : n].clone()
-        self._replay[n - 1] = 0.0
-        self.decisions = n - 1
-        updates = FORGET_UPDATES if relearn is None else int(relearn)
-        if self.decisions:
+        updates = self.config.forget_updates if relearn is None else int(relearn)
+        if self.replay.decisions:
             with torch.no_grad():
                 for _ in range(updates):
                     self._update()
@@ -233,103 +347,51 @@ class SparcLearner:
 
     def standardise(self, states: np.ndarray) -> np.ndarray:
         """States ``(n, 3)`` standardised by the running input statistics, as the network sees them."""
-        x = np.asarray(states, dtype=np.float64).reshape(-1, N_INPUTS)
-        if not self.config.normalise:
-            return x
-        scale = self._scale_np[:N_INPUTS].astype(np.float64)
-        return x * scale + self._offset_np[:N_INPUTS].astype(np.float64)
-
-    def _grow(self, rows: int) -> None:
-        old = self._replay
-        self._replay = torch.zeros((rows, N_INPUTS + N_ACTIONS))
-        self._replay[: len(old)] = old
-        self._replay_np = self._replay.numpy()
-
-    def _store(self, x: torch.Tensor, action: int) -> None:
-        n = self.decisions
-        if n == len(self._replay):  # grow by doubling: every past decision is kept
-            self._grow(2 * n)
-        values = x.tolist()
-        row = self._replay_np[n]
-        row[:N_INPUTS] = values
-        row[N_INPUTS + action] = 1.0
-        self.decisions = n + 1
-        if self.config.normalise:
-            self._seen += 1
-            for i, value in enumerate(values):
-                delta = value - self._mean[i]
-                self._mean[i] += delta / self._seen
-                self._m2[i] += delta * (value - self._mean[i])
-            self._refresh_inputs()
-
-    def _refresh_inputs(self) -> None:
-        floor, n = self.config.std_floor, self._seen
-        for i in range(N_INPUTS):
-            scale = 1.0 / max(floor, math.sqrt(self._m2[i] / n))
-            self._scale_np[i] = scale
-            self._offset_np[i] = -self._mean[i] * scale
-
-    def _normalised(self, x: torch.Tensor) -> torch.Tensor:
-        """Standardised inputs: ``x`` is ``(..., 3)`` or replay rows ``(..., 6)``."""
-        if not self.config.normalise:
-            return x
-        offset, scale = self._affine[x.shape[-1]]
-        return torch.addcmul(offset, x, scale)
-
-    def _minibatch(self) -> tuple[torch.Tensor, torch.Tensor]:
-        """Per member: the newest decision, draws from the recent ones and from all (all, while few)."""
-        n, k, b = self.decisions, self.config.members, self.config.batch_size
-        if self._prior and n > self._prior:
-            rows = self._prior_minibatch()
-        elif n <= b:
-            rows = self._replay[:n].expand(k, n, -1)
-        else:
-            r = self._recent_columns
-            recent_low = max(0, n - 1 - self.config.recent_window)
-            self._low_np[0], self._span_np[0] = n - 1, 0.0
-            self._low_np[1 : r + 1], self._span_np[1 : r + 1] = recent_low, n - 1 - recent_low
-            self._low_np[r + 1 :], self._span_np[r + 1 :] = 0.0, n - 1
-            u = torch.rand((k, b), generator=self._generator, dtype=torch.float64)
-            index = torch.addcmul(self._low, u, self._span).long()  # floor: values are >= 0
-            rows = torch.index_select(self._replay, 0, index.view(-1)).view(k, b, -1)
-        rows = self._normalised(rows)
-        return rows[..., :N_INPUTS], rows[..., N_INPUTS:]
-
-    def _prior_minibatch(self) -> torch.Tensor:
-        """Per member: the newest decision, then prior ones (a shrinking share), then the new
-        child's: from its recent ones and from all of them, shared as usual. With a prior
-        strength of 0 (after a detected change) and no more than ``batch_size`` new decisions:
-        every new one, once, as a fresh learner's minibatch is (``docs/learners.md``)."""
-        n, k, b, p = self.decisions, self.config.members, self.config.batch_size, self._prior
-        new = n - p
-        if self._prior_strength == 0.0 and new <= b:  # no prior one is drawn: as a fresh learner
-            return self._replay[p:n].expand(k, new, -1)
-        strength = 0.0 if self._only_new else self._prior_strength
-        q = round((b - 1) * strength / (strength + new)) if p else 0
-        r = round((b - 1 - q) * self.config.recent_share)
-        recent_low = max(p, n - 1 - self.config.recent_window)
-        self._low_np[0], self._span_np[0] = n - 1, 0.0
-        self._low_np[1 : q + 1], self._span_np[1 : q + 1] = 0.0, p
-        self._low_np[q + 1 : q + 1 + r], self._span_np[q + 1 : q + 1 + r] = recent_low, n - 1 - recent_low
-        self._low_np[q + 1 + r :], self._span_np[q + 1 + r :] = p, new
-        u = torch.rand((k, b), generator=self._generator, dtype=torch.float64)
-        index = torch.addcmul(self._low, u, self._span).long()
-        return torch.index_select(self._replay, 0, index.view(-1)).view(k, b, -1)
-
-    def _update(self) -> None:
-        """One Adam step (PyTorch's formulation, no weight decay) on every member at once."""
-        c = self.config
-        x, onehot = self._minibatch()
-        self.net.backward(x, onehot)
-        self.net.adam_step(c.learning_rate, c.beta1, c.beta2, c.eps)
+        return self.inputs.standardise(states)
 
     # -- save and restore --------------------------------------------------------------------
 
     def state_dict(self) -> dict[str, Any]:
-        """Weights, Adam's moments and step count, every past decision, input statistics, RNG
-        """
-        return state_of(self)
+        """Weights, Adam's moments and step count, every past decision, input statistics, RNG,
+        and each part's state."""
+        replay = self.replay.state_dict()
+        return {
+            "name": self.name,
+            "config": asdict(self.config),
+            "seed": self.seed,
+            "params": self.net.flat.clone(),
+            "adam": {"m": self.net.m.clone(), "v": self.net.v.clone(), "step": self.net.steps},
+            "replay": {"obs": replay["obs"], "actions": replay["actions"]},
+            "inputs": self.inputs.state_dict(),
+            "surprises": self.surprises,
+            "change": {"clock": self.clock, "superseded": self.superseded, **self.detector.state_dict()},
+            "generator": self._generator.get_state(),
+            "prior": replay["prior"],
+            "linear": self.linear.state_dict(),
+            "tree": self.tree.state_dict(self.phase().tree.keeps_old),
+        }
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
-        """Restore what :meth:`state_dict` returned; later proposals and updates are bit-identical."""
-        restore(self, state)
+        """Restore what :meth:`state_dict` returned (or an earlier version's); later proposals
+        and updates are bit-identical."""
+        if state.get("name") != self.name:
+            raise ValueError(f"not a {self.name} learner's state: {state.get('name')!r}")
+        self.config = SparcConfig.from_saved(state["config"])
+        self.seed = state["seed"]
+        self._build()
+        self.net.flat.copy_(state["params"])
+        self.net.m.copy_(state["adam"]["m"])
+        self.net.v.copy_(state["adam"]["v"])
+        self.net.steps = int(state["adam"]["step"])
+        self.replay.load_state_dict({**state["replay"], "prior": state.get("prior")})
+        # The input statistics are those of every decision seen, kept even if the replay was cut.
+        self.inputs.load_state_dict(state["inputs"])
+        self.surprises = int(state["surprises"])
+        change = state.get("change") or {"clock": self.replay.decisions}  # absent: saved before
+        self.clock = int(change.get("clock", 0))
+        self.superseded = int(change.get("superseded", 0))
+        self.detector.load_state_dict(change)
+        self._generator.set_state(state["generator"])
+        self.linear.load_state_dict(state.get("linear"))
+        # absent: saved before the tree, regrown when due
+        self.tree.load_state_dict(state.get("tree"), self.clock - self.replay.decisions)

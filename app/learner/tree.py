@@ -6,16 +6,16 @@ the networks are still far from them and a linear model cuts the corners diagona
 first ``SparcConfig.tree_decisions`` decisions of a child (from the start or
 :meth:`~app.learner.sparc.SparcLearner.as_prior`; ``change_tree_decisions`` from a detected
 change) the tree proposes, while it leads: it and the rest (the linear path with the networks)
-are scored on each of the child's decisions (:func:`score_young`), and a rule that is not
+are scored on each of the child's decisions (:meth:`TreeExpert.score`), and a rule that is not
 thresholds hands the proposals back. After a change a second tree (``change_tree_keep``) also
-grows on the old decisions the new ones do not contradict (:func:`grow_young`), and proposes
-instead while it has made fewer mistakes since the change (:func:`kept_leads`).
+grows on the old decisions the new ones do not contradict (:meth:`TreeExpert.grow`), and proposes
+instead while it has made fewer mistakes since the change (:meth:`TreeExpert.kept_leads`).
 
 The tree: CART with the Gini impurity, grown until every leaf holds one action (or its decisions
 cannot be split: identical states, then the most frequent action, the lowest on a tie), each split
 at the midpoint between the two neighbouring values it separates. Ties between splits go to the
 lowest input, then the lowest threshold. numpy, float64, no randomness. It is regrown on the
-child's decisions after one it got wrong or left open, and every ``REGROW_EVERY`` decisions;
+child's decisions after one it got wrong or left open, and every ``regrow_every`` decisions;
 which decisions it was grown on is part of the learner's state, so a restored learner proposes
 the same.
 
@@ -26,19 +26,13 @@ midpoint of a gap of width ``w`` the confidence is ``2 d / w``, 1 outside every 
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
 from app.domain import N_ACTIONS
-
-MAX_DEPTH = 12
-"""Deeper nodes become leaves (the most frequent action): a bound on the cost per decision."""
-REGROW_EVERY = 10
-"""A decision the tree got right, outside every gap, regrows it only every this many decisions."""
-SLACK = 1
-"""The tree proposes while it has made at most this many more mistakes on the child than the
-linear path with the networks (``docs/learners.md``: 0, 1 and 2 measured)."""
+from app.learner.replay import Replay
 
 
 class Tree:
@@ -81,21 +75,22 @@ class Tree:
         return node, confidence, other
 
 
-def grow(states: np.ndarray, actions: np.ndarray) -> Tree:
-    """The CART tree of ``states`` ``(n, 3)`` labelled ``actions`` ``(n,)``, ``n >= 1``."""
+def grow(states: np.ndarray, actions: np.ndarray, max_depth: int = 12) -> Tree:
+    """The CART tree of ``states`` ``(n, 3)`` labelled ``actions`` ``(n,)``, ``n >= 1``; nodes at
+    ``max_depth`` are leaves (the most frequent action: a bound on the cost per decision)."""
     x = np.asarray(states, dtype=np.float64).reshape(-1, 3)
     y = np.eye(N_ACTIONS)[np.asarray(actions, dtype=np.int64)]
     if len(x) == 0:
         raise ValueError("a tree needs at least one decision")
     tree = Tree()
-    _grow(tree, x, y, 0)
+    _grow(tree, x, y, 0, max_depth)
     return tree
 
 
-def _grow(tree: Tree, x: np.ndarray, y: np.ndarray, depth: int) -> int:
+def _grow(tree: Tree, x: np.ndarray, y: np.ndarray, depth: int, max_depth: int) -> int:
     counts = y.sum(axis=0)
     node = tree._node(counts)
-    if (counts > 0).sum() < 2 or depth >= MAX_DEPTH:
+    if (counts > 0).sum() < 2 or depth >= max_depth:
         return node
     split = _best_split(x, y)
     if split is None:
@@ -104,8 +99,8 @@ def _grow(tree: Tree, x: np.ndarray, y: np.ndarray, depth: int) -> int:
     t = 0.5 * (low + high)
     mask = x[:, f] <= t
     tree.feature[node], tree.threshold[node], tree.low[node], tree.high[node] = f, t, low, high
-    tree.left[node] = _grow(tree, x[mask], y[mask], depth + 1)
-    tree.right[node] = _grow(tree, x[~mask], y[~mask], depth + 1)
+    tree.left[node] = _grow(tree, x[mask], y[mask], depth + 1, max_depth)
+    tree.right[node] = _grow(tree, x[~mask], y[~mask], depth + 1, max_depth)
     return node
 
 
@@ -152,138 +147,195 @@ def _majority(counts: np.ndarray) -> int:
     return int(np.argmax(counts))  # the lowest action on a tie
 
 
-def tree_window(learner: Any) -> int:
-    """For how many of a child's first decisions the tree is in play (after a detected change:
-    ``change_tree_decisions``; ``tree_decisions = 0``: never)."""
-    c = learner.config
-    return c.change_tree_decisions if learner.changes and c.tree_decisions else c.tree_decisions
+@dataclass(slots=True)
+class _Grown:
+    """A tree and when it was last checked: at (first, decisions, clock), grown on ``grown``."""
+
+    first: int
+    decisions: int
+    clock: int
+    grown: int
+    tree: Tree
 
 
-def young_tree(learner: Any) -> Tree | None:
-    """The tree of the child's decisions while the learner is new to it (else None); after a
-    detected change with ``change_tree_keep``, the kept tree instead while it leads (:func:`kept_leads`).
+@dataclass(slots=True)
+class _Contradicted:
+    """Which old decisions the new ones ``first:checked`` contradict (``moved``: clock - decisions,
+    which a forgotten decision changes)."""
 
-    Regrown only when the newest decision is one the tree got wrong or left open (in a gap),
-    and every ``REGROW_EVERY`` decisions: otherwise the tree would be much the same, and growing
-    it is most of its cost. Which decisions it was grown on is part of the learner's state
-    (:func:`tree_state`), so a restored learner has the same tree."""
-    if not 0 < learner.decisions - learner._prior < tree_window(learner):
-        return None
-    tree = _regrown(learner, "_tree_cache", keep=False)
-    if not keeps_old(learner):
-        return tree
-    kept = _regrown(learner, "_kept_cache", keep=True)
-    return kept if kept_leads(learner) else tree
+    first: int
+    moved: int
+    checked: int
+    mask: np.ndarray
 
 
-def _regrown(learner: Any, cache: str, *, keep: bool) -> Tree:
-    """The tree of ``learner.<cache>``: (first, decisions, clock, grown on, tree), regrown when due."""
-    n, first, clock = learner.decisions, learner._prior, learner.clock
-    cached = getattr(learner, cache)
-    if cached is not None and cached[:3] == (first, n, clock):
-        return cached[4]
-    newest = learner._replay_np[n - 1]
-    if cached is not None and cached[:3] == (first, n - 1, clock - 1) and (n - first) % REGROW_EVERY:
-        _, action, confidence = tree_proposal(cached[4], newest[:3])
-        if action == int(newest[3:].argmax()) and confidence >= 1.0:
-            setattr(learner, cache, (first, n, clock, cached[3], cached[4]))
-            return cached[4]
-    setattr(learner, cache, (first, n, clock, n, grow_young(learner, first, n, keep=keep)))
-    return getattr(learner, cache)[4]
+@dataclass(frozen=True, slots=True)
+class Window:
+    """Where the learner is with the current child, as the trees see it (``SparcLearner.phase``)."""
+
+    first: int
+    """The child's first decision in the replay."""
+    decisions: int
+    """Decisions kept."""
+    clock: int
+    """Decisions learnt from, ever."""
+    length: int
+    """For how many of the child's first decisions the tree is in play."""
+    keeps_old: bool
+    """Whether a kept tree competes (after a detected change, with ``change_tree_keep``)."""
 
 
-def keeps_old(learner: Any) -> bool:
-    """Whether a kept tree (the new decisions and the old ones they do not contradict) competes:
-    after a detected change, whose prior decisions have strength 0 (``as_prior``'s have not: a
-    retrained learner's earlier children differ more)."""
-    c = learner.config
-    return bool(learner.changes and c.change_tree_keep and learner._prior and learner._prior_strength == 0.0)
+class TreeExpert:
+    """The young tree (and after a change the kept tree) over the replay's decisions, regrown
+    when due, and the scores that say whether it proposes (:meth:`leads`)."""
 
+    def __init__(
+        self,
+        replay: Replay,
+        *,
+        keep: int = 500,
+        radius: float = 0.1,
+        slack: int = 1,
+        regrow_every: int = 10,
+        max_depth: int = 12,
+    ) -> None:
+        self.replay = replay
+        self.keep, self.radius, self.slack, self.regrow_every = keep, radius, slack, regrow_every
+        self.max_depth = max_depth
+        self.scores = [0, 0, 0, 0, 0]
+        """(first, the tree's mistakes, the rest's, the kept tree's, the new decisions' tree's)."""
+        self._tree: _Grown | None = None
+        self._kept: _Grown | None = None
+        self._contradicted: _Contradicted | None = None
 
-def grow_young(learner: Any, first: int, n: int, *, keep: bool = False) -> Tree:
-    """The tree of the child's decisions ``first:n``; ``keep``: also of up to ``change_tree_keep``
-    decisions before them that none of them contradicts (one of another action within
-    ``change_tree_radius`` on every input)."""
-    rows = learner._replay_np[first:n]
-    if keep:
-        old = learner._replay_np[max(0, first - learner.config.change_tree_keep) : first]
-        rows = np.concatenate([old[~_contradicted(learner, old, first, n)], rows])
-    return grow(rows[:, :3], rows[:, 3:].argmax(axis=1))
+    def current(self, w: Window) -> Tree | None:
+        """The tree of the child's decisions while the learner is new to it (else None); with a
+        kept tree, that one instead while it leads (:meth:`kept_leads`).
 
+        Regrown only when the newest decision is one the tree got wrong or left open (in a gap),
+        and every ``regrow_every`` decisions: otherwise the tree would be much the same, and
+        growing it is most of its cost. Which decisions it was grown on is part of the state."""
+        if not 0 < w.decisions - w.first < w.length:
+            return None
+        self._tree = self._regrown(self._tree, w, keep=False)
+        if not w.keeps_old:
+            return self._tree.tree
+        self._kept = self._regrown(self._kept, w, keep=True)
+        return self._kept.tree if self.kept_leads() else self._tree.tree
 
-def _contradicted(learner: Any, old: np.ndarray, first: int, n: int) -> np.ndarray:
-    """Which ``old`` decisions one of ``first:n`` contradicts. A contradicted one stays so as
-    decisions are added, so only those not yet checked are compared (``_kept_mask``, a cache of
-    the same result; afresh after a forgotten decision: ``clock - decisions`` moved)."""
-    key, cached = (first, learner.clock - learner.decisions), learner._kept_mask
-    start, mask = first, np.zeros(len(old), dtype=bool)
-    if cached is not None and cached[:2] == key and cached[2] <= n and len(cached[3]) == len(old):
-        start, mask = cached[2], cached[3].copy()
-    new = learner._replay_np[start:n]
-    near = np.abs(old[:, None, :3] - new[None, :, :3]).max(axis=2) < learner.config.change_tree_radius
-    mask |= (near & (old[:, 3:].argmax(axis=1)[:, None] != new[:, 3:].argmax(axis=1)[None, :])).any(axis=1)
-    learner._kept_mask = (*key, n, mask)
-    return mask
+    def _regrown(self, cached: _Grown | None, w: Window, *, keep: bool) -> _Grown:
+        first, n, clock = w.first, w.decisions, w.clock
+        if cached is not None and (cached.first, cached.decisions, cached.clock) == (first, n, clock):
+            return cached
+        if (
+            cached is not None
+            and (cached.first, cached.decisions, cached.clock) == (first, n - 1, clock - 1)
+            and (n - first) % self.regrow_every
+        ):
+            newest = self.replay.rows(n - 1, n)[0]
+            _, action, confidence = tree_proposal(cached.tree, newest[:3])
+            if action == int(newest[3:].argmax()) and confidence >= 1.0:
+                return _Grown(first, n, clock, cached.grown, cached.tree)
+        return _Grown(first, n, clock, n, self.grow(first, n, keep=keep, moved=clock - n))
 
+    def grow(self, first: int, n: int, *, keep: bool = False, moved: int = 0) -> Tree:
+        """The tree of the decisions ``first:n``; ``keep``: also of up to ``keep`` decisions
+        before them that none of them contradicts (one of another action within ``radius`` on
+        every input). ``moved``: the learner's clock less its decisions (what a forgotten one
+        changes), the key of the contradicted decisions already checked."""
+        rows = self.replay.rows(first, n)
+        if keep:
+            old = self.replay.rows(max(0, first - self.keep), first)
+            rows = np.concatenate([old[~self._contradicted_mask(old, first, n, moved)], rows])
+        return grow(rows[:, :3], rows[:, 3:].argmax(axis=1), self.max_depth)
 
-def score_young(learner: Any, x: np.ndarray, wanted: int, other: int) -> None:
-    """Count the tree's mistake and the other side's (``other``: the linear path with the networks,
-    or the networks alone) on the newest decision, each as it would have proposed it; with a kept
-    tree also its mistake and the new decisions' tree's, which :func:`kept_leads` compares.
+    def _contradicted_mask(self, old: np.ndarray, first: int, n: int, moved: int) -> np.ndarray:
+        """Which ``old`` decisions one of ``first:n`` contradicts. A contradicted one stays so as
+        decisions are added, so only those not yet checked are compared (afresh after a forgotten
+        decision: ``moved`` changed)."""
+        c = self._contradicted
+        start, mask = first, np.zeros(len(old), dtype=bool)
+        if (
+            c is not None
+            and (c.first, c.moved) == (first, moved)
+            and c.checked <= n
+            and len(c.mask) == len(old)
+        ):
+            start, mask = c.checked, c.mask.copy()
+        new = self.replay.rows(start, n)
+        near = np.abs(old[:, None, :3] - new[None, :, :3]).max(axis=2) < self.radius
+        mask |= (near & (old[:, 3:].argmax(axis=1)[:, None] != new[:, 3:].argmax(axis=1)[None, :])).any(
+            axis=1
+        )
+        self._contradicted = _Contradicted(first, moved, n, mask)
+        return mask
 
-    Both are counted from the child's first decision (:func:`tree_leads`): the tree's shape suits a
-    rule of thresholds on the inputs, and a rule that is not one (a diagonal boundary) is drawn
-    as a staircase that the linear path draws better; the counts say which this child's is."""
-    young, first = learner._young, learner._prior
-    if young[0] != first:
-        young[:] = [first, 0, 0, 0, 0]
-    tree, kept = _of(learner._tree_cache, first), None
-    if keeps_old(learner):
-        kept = _of(learner._kept_cache, first)
-    chosen = kept if kept is not None and kept_leads(learner) else tree
-    young[1] += int((tree_proposal(chosen, x)[1] if chosen is not None else other) != wanted)
-    young[2] += int(other != wanted)
-    if kept is not None:
-        young[3] += int(tree_proposal(kept, x)[1] != wanted)
-        young[4] += int((tree_proposal(tree, x)[1] if tree is not None else other) != wanted)
+    def forget_checks(self) -> None:
+        """Check the old decisions against the new ones afresh (what a forgotten decision does)."""
+        self._contradicted = None
 
+    def score(self, w: Window, x: np.ndarray, wanted: int, other: int) -> None:
+        """Count the tree's mistake and the other side's (``other``: the linear path with the
+        networks, or the networks alone) on the newest decision, each as it would have proposed
+        it; with a kept tree also its mistake and the new decisions' tree's (:meth:`kept_leads`).
 
-def _of(cached: Any, first: int) -> Tree | None:
-    return cached[4] if cached is not None and cached[0] == first else None
+        Both are counted from the child's first decision (:meth:`leads`): the tree's shape suits
+        a rule of thresholds on the inputs, and a rule that is not one (a diagonal boundary) is
+        drawn as a staircase that the linear path draws better; the counts say which it is."""
+        s, first = self.scores, w.first
+        if s[0] != first:
+            s[:] = [first, 0, 0, 0, 0]
+        tree = self._tree.tree if self._tree is not None and self._tree.first == first else None
+        kept = None
+        if w.keeps_old and self._kept is not None and self._kept.first == first:
+            kept = self._kept.tree
+        chosen = kept if kept is not None and self.kept_leads() else tree
+        s[1] += int((tree_proposal(chosen, x)[1] if chosen is not None else other) != wanted)
+        s[2] += int(other != wanted)
+        if kept is not None:
+            s[3] += int(tree_proposal(kept, x)[1] != wanted)
+            s[4] += int((tree_proposal(tree, x)[1] if tree is not None else other) != wanted)
 
+    def kept_leads(self) -> bool:
+        """Whether the kept tree proposes: it has made fewer mistakes since the change than the
+        tree of the new decisions alone (on a tie the new decisions' tree)."""
+        return bool(self.scores[3] < self.scores[4])
 
-def kept_leads(learner: Any) -> bool:
-    """Whether the kept tree proposes: it has made fewer mistakes since the change than the tree of
-    the new decisions alone (on a tie the new decisions' tree: ``docs/learners.md``)."""
-    return bool(learner._young[3] < learner._young[4])
+    def leads(self, first: int) -> bool:
+        """Whether the tree proposes: it has made at most ``slack`` more mistakes on this child
+        than the other side."""
+        start, tree_mistakes, other_mistakes = self.scores[:3]
+        return bool(start != first or tree_mistakes <= other_mistakes + self.slack)
 
+    def state_dict(self, keeps_old: bool) -> dict[str, Any] | None:
+        """What :meth:`current` last used: at which (first, decisions, clock), grown on how many
+        (the kept tree: ``kept``, the same but for how many), and the scores."""
+        young: dict[str, Any] = {"young": list(self.scores)}
+        t = self._tree
+        if t is None:
+            return young if any(self.scores) else None
+        k = self._kept
+        extra = {"kept": [k.first, k.decisions, k.clock, k.grown]} if k is not None and keeps_old else {}
+        return {
+            "first": t.first,
+            "decisions": t.decisions,
+            "clock": t.clock,
+            "grown": t.grown,
+            **young,
+            **extra,
+        }
 
-def tree_leads(learner: Any) -> bool:
-    """Whether the tree proposes: it has made no more mistakes on this child than the other side."""
-    first, tree_mistakes, other_mistakes = learner._young[:3]
-    return bool(first != learner._prior or tree_mistakes <= other_mistakes + SLACK)
-
-
-def tree_state(learner: Any) -> dict[str, Any] | None:
-    """What :func:`young_tree` last used: at which (first, decisions, clock), grown on how many
-    (the kept tree: ``kept``, the same but for how many)."""
-    cached, kept, young = learner._tree_cache, learner._kept_cache, {"young": list(learner._young)}
-    if cached is None:
-        return young if any(learner._young) else None
-    first, n, clock, grown, _ = cached
-    extra = {"kept": list(kept[:4])} if kept is not None and keeps_old(learner) else {}
-    return {"first": first, "decisions": n, "clock": clock, "grown": grown, **young, **extra}
-
-
-def load_tree_state(learner: Any, state: dict[str, Any] | None) -> None:
-    """Regrow the trees :func:`tree_state` describes from the restored replay (None: no tree)."""
-    learner._tree_cache = learner._kept_cache = learner._kept_mask = None
-    s = state or {}
-    learner._young = ([int(v) for v in s.get("young", [])] + [0] * 5)[:5]
-    first, grown = int(s.get("first", 0)), int(s.get("grown", 0))
-    if first < grown <= learner.decisions:  # else stale (a decision forgotten since): regrown when due
-        tree = grow_young(learner, first, grown)
-        learner._tree_cache = (first, int(s["decisions"]), int(s["clock"]), grown, tree)
-    kept = [int(v) for v in s.get("kept", [])]
-    if kept and kept[0] < kept[3] <= learner.decisions:
-        learner._kept_cache = (*kept, grow_young(learner, kept[0], kept[3], keep=True))
+    def load_state_dict(self, state: dict[str, Any] | None, moved: int) -> None:
+        """Regrow the trees :meth:`state_dict` describes from the restored replay (None: none;
+        ``moved``: the learner's clock less its decisions)."""
+        self._tree = self._kept = self._contradicted = None
+        s = state or {}
+        self.scores = ([int(v) for v in s.get("young", [])] + [0] * 5)[:5]
+        first, grown, n = int(s.get("first", 0)), int(s.get("grown", 0)), self.replay.decisions
+        if first < grown <= n:  # else stale (a decision forgotten since): regrown when due
+            tree = self.grow(first, grown, moved=moved)
+            self._tree = _Grown(first, int(s["decisions"]), int(s["clock"]), grown, tree)
+        kept = [int(v) for v in s.get("kept", [])]
+        if kept and kept[0] < kept[3] <= n:
+            tree = self.grow(kept[0], kept[3], keep=True, moved=moved)
+            self._kept = _Grown(kept[0], kept[1], kept[2], kept[3], tree)

@@ -58,13 +58,13 @@ def test_after_a_change_each_minibatch_is_every_new_decision_once_while_they_are
     supervised(learner, 450, ProfileChange(400, get_profile("high")))
     p, n, k = learner.prior_decisions, learner.decisions, learner.config.members
     assert learner.changes == 1 and 0 < n - p <= learner.config.batch_size
-    x, onehot = learner._minibatch()  # as a fresh learner's: no draws, no old child's decision
-    expected = learner._normalised(learner._replay[p:n])
-    assert x.shape == (k, n - p, 3)
-    assert torch.equal(x[1], expected[:, :3]) and torch.equal(onehot[1], expected[:, 3:])
+    rows = learner.replay.minibatch(torch.Generator())  # as a fresh learner's: no draws, no old decision
+    expected = torch.from_numpy(learner.replay.rows(p, n))
+    assert rows.shape == (k, n - p, 6)
+    assert torch.equal(rows[1], expected)
     supervised(learner, 200, child="high", seed=1)
     assert learner.decisions - learner.prior_decisions > learner.config.batch_size
-    assert learner._minibatch()[0].shape == (k, learner.config.batch_size, 3)
+    assert learner.replay.minibatch(torch.Generator()).shape == (k, learner.config.batch_size, 6)
 
 
 def test_after_as_prior_few_new_decisions_still_share_the_minibatch_with_prior_ones():
@@ -73,8 +73,8 @@ def test_after_as_prior_few_new_decisions_still_share_the_minibatch_with_prior_o
     supervised(learner, 200, child="low")
     learner.as_prior()
     supervised(learner, 20, child="high", seed=1)
-    x, _ = learner._minibatch()
-    assert x.shape == (learner.config.members, learner.config.batch_size, 3)
+    rows = learner.replay.minibatch(torch.Generator())
+    assert rows.shape == (learner.config.members, learner.config.batch_size, 6)
 
 
 @pytest.mark.parametrize(("after_change", "refitted"), [(0, False), (50, True)])
@@ -124,7 +124,7 @@ def test_supersede_drops_only_nearby_prior_decisions_of_another_action():
     [
         ("change_window", 0),
         ("change_settled", 1.5),
-        ("change_shrink", 0.0),
+        ("shrink", 0.0),
         ("supersede_radius", -1.0),
         ("change_linear_decisions", -1),
     ],
@@ -135,18 +135,19 @@ def test_bad_change_knobs_are_refused(field: str, value: object):
 
 
 def test_as_prior_starts_the_count_of_changes_again_for_the_new_child():
-    from app.learner.adapt import schedule
-    from app.learner.linear import _window
-    from app.learner.tree import tree_window
+    from app.learner.sparc import PhaseKind
 
     learner = make_learner("sparc", seed=0)
     assert isinstance(learner, SparcLearner)
     supervised(learner, 700, ProfileChange(400, get_profile("high")))
-    assert learner.changes == 1 and tree_window(learner) == learner.config.change_tree_decisions
+    phase = learner.phase()
+    assert learner.changes == 1 and phase.kind is PhaseKind.AFTER_CHANGE
+    assert phase.tree.length == learner.config.change_tree_decisions
     learner.as_prior()
     c = learner.config
     assert learner.changes == 0
     # The new child is not treated as after a change: no boost, the usual windows.
-    assert schedule(learner, True, False) == (c.surprise_updates, 0)
-    assert tree_window(learner) == c.tree_decisions and _window(learner) == c.linear_decisions
+    phase = learner.phase()
+    assert phase.kind is PhaseKind.NEW and not phase.boost
+    assert phase.tree.length == c.tree_decisions and phase.linear_decisions == c.linear_decisions
     assert learner.state_dict()["change"]["count"] == 0

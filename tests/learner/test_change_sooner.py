@@ -62,7 +62,7 @@ def test_the_boost_updates_after_every_decision_for_a_while_then_every_second():
     # The networks alone propose after the change (no tree, no linear path), so that its own proposals
     # never surprise them.
     learner = settled_learner(
-        change_confident_surprises=2, change_boost=30, change_linear_decisions=0, tree_decisions=0
+        change_confident_surprises=2, boost=30, change_linear_decisions=0, tree_decisions=0
     )
     confident_surprise(learner, 1)
     confident_surprise(learner, 2)
@@ -81,7 +81,7 @@ def test_the_boost_updates_after_every_decision_for_a_while_then_every_second():
 
 @pytest.mark.parametrize("cut", [505, 700])
 def test_a_round_trip_across_a_confident_change_and_its_boost_is_bit_for_bit(cut: int):
-    config = {"change_confident_surprises": 2, "change_boost": 200, "change_inputs": 1}
+    config = {"change_confident_surprises": 2, "boost": 200, "change_inputs": 1}
     env = ChildEnv("low", change=ProfileChange(400, get_profile("high")))
     original = make_learner("sparc", seed=5, **config)
     records = run(env, original, FollowingSupervisor(env), cut, seed=0)
@@ -104,7 +104,7 @@ def test_a_state_saved_before_the_confident_rule_loads():
     assert restored.propose(obs) == learner.propose(obs)
 
 
-@pytest.mark.parametrize(("field", "value"), [("change_confident", 1.5), ("change_boost", -1)])
+@pytest.mark.parametrize(("field", "value"), [("change_confident", 1.5), ("boost", -1)])
 def test_bad_knobs_are_refused(field: str, value: object):
     with pytest.raises(ValueError, match=field):
         make_learner("sparc", **{field: value})

@@ -9,7 +9,6 @@ import pytest
 from app.engine import run
 from app.learner import make_learner
 from app.learner.sparc import SparcLearner
-from app.learner.tree import grow_young, keeps_old, kept_leads, young_tree
 from app.sim import ChildEnv, ProfileChange, get_profile
 from app.supervisor import FollowingSupervisor
 from tests.learner.conftest import proposals, round_trip
@@ -33,14 +32,14 @@ def test_after_a_change_the_tree_proposes_for_change_tree_decisions(window: int,
     proposals(learner, changed_stream(820))
     assert learner.changes == 1
     assert 350 < learner.decisions - learner.prior_decisions < 450
-    assert (young_tree(learner) is not None) is young
+    assert (learner.tree.current(learner.phase().tree) is not None) is young
 
 
 def test_the_kept_tree_grows_on_the_old_decisions_no_new_one_contradicts() -> None:
     learner = make_learner("sparc", seed=5, change_tree_keep=300, change_tree_radius=0.1)
     assert isinstance(learner, SparcLearner)
     proposals(learner, changed_stream(460))
-    assert learner.changes == 1 and keeps_old(learner)
+    assert learner.changes == 1 and learner.phase().tree.keeps_old
     first, n = learner.prior_decisions, learner.decisions
     rows = learner.state_dict()["replay"]
     states, actions = rows["obs"].numpy(), rows["actions"].numpy()
@@ -51,9 +50,9 @@ def test_the_kept_tree_grows_on_the_old_decisions_no_new_one_contradicts() -> No
         )
         kept += not contradicted
     assert 0 < kept < 300  # some old decisions are contradicted, most of them not
-    tree = grow_young(learner, first, n, keep=True)
+    tree = learner.tree.grow(first, n, keep=True)
     assert tree.counts[0].sum() == kept + n - first
-    assert grow_young(learner, first, n).counts[0].sum() == n - first
+    assert learner.tree.grow(first, n).counts[0].sum() == n - first
 
 
 def test_the_kept_tree_and_the_new_one_are_scored_after_the_change_only() -> None:
@@ -62,11 +61,12 @@ def test_the_kept_tree_and_the_new_one_are_scored_after_the_change_only() -> Non
     pairs = changed_stream(600)
     proposals(learner, pairs[:390])
     saved = learner.state_dict()["tree"]
-    assert not keeps_old(learner) and "kept" not in saved and saved["young"][3:] == [0, 0]  # none before
+    assert not learner.phase().tree.keeps_old  # no kept tree before the change
+    assert "kept" not in saved and saved["young"][3:] == [0, 0]
     proposals(learner, pairs[390:])
     first, _, _, kept_mistakes, new_mistakes = learner.state_dict()["tree"]["young"]
     assert first == learner.prior_decisions and kept_mistakes + new_mistakes > 0
-    assert kept_leads(learner) is (kept_mistakes < new_mistakes)
+    assert learner.tree.kept_leads() is (kept_mistakes < new_mistakes)
 
 
 def test_the_contradicted_decisions_checked_as_they_come_are_those_of_a_fresh_check() -> None:
@@ -77,10 +77,11 @@ def test_the_contradicted_decisions_checked_as_they_come_are_those_of_a_fresh_ch
     assert learner.forget(*pairs[515])  # a decision since the change leaves: checked afresh
     proposals(learner, pairs[520:])
     first, n = learner.prior_decisions, learner.decisions
-    young_tree(learner)
-    cached = grow_young(learner, first, n, keep=True)
-    learner._kept_mask = None  # type: ignore[attr-defined]
-    fresh = grow_young(learner, first, n, keep=True)
+    moved = learner.clock - n
+    learner.tree.current(learner.phase().tree)
+    cached = learner.tree.grow(first, n, keep=True, moved=moved)
+    learner.tree.forget_checks()
+    fresh = learner.tree.grow(first, n, keep=True, moved=moved)
     assert cached.feature == fresh.feature and cached.threshold == fresh.threshold
     assert [c.tolist() for c in cached.counts] == [c.tolist() for c in fresh.counts]
 
@@ -92,13 +93,13 @@ def test_after_as_prior_no_kept_tree_even_if_retraining_counted_changes() -> Non
     assert learner.changes == 1
     learner.as_prior()
     proposals(learner, changed_stream(40))
-    assert not keeps_old(learner) and "kept" not in learner.state_dict()["tree"]
+    assert not learner.phase().tree.keeps_old and "kept" not in learner.state_dict()["tree"]
 
 
 def test_without_change_tree_keep_only_the_new_decisions_tree_is_grown() -> None:
     learner = make_learner("sparc", seed=5, change_tree_keep=0)
     proposals(learner, changed_stream(460))
-    assert learner.changes == 1 and not keeps_old(learner)
+    assert learner.changes == 1 and not learner.phase().tree.keeps_old
     saved = learner.state_dict()["tree"]
     assert "kept" not in saved and saved["young"][3:] == [0, 0]
 

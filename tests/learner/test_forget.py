@@ -8,7 +8,7 @@ import torch
 
 from app.learner import make_learner
 from app.learner.base import Forgets, Standardises
-from app.learner.sparc import FORGET_UPDATES
+from app.learner.settings import SparcConfig
 from tests.learner.conftest import accuracy, proposals, round_trip, rule, stream
 
 
@@ -32,7 +32,7 @@ def test_forget_drops_the_decision_from_the_replay_and_relearns() -> None:
     assert torch.equal(
         after["replay"]["obs"], torch.from_numpy(np.stack([o for i, (o, _a) in enumerate(pairs) if i != 20]))
     )
-    assert after["adam"]["step"] == before["adam"]["step"] + FORGET_UPDATES
+    assert after["adam"]["step"] == before["adam"]["step"] + SparcConfig().forget_updates
     assert not torch.equal(after["params"], before["params"])
     assert after["inputs"] == before["inputs"]  # the state was visited; only its label goes
 
@@ -103,7 +103,7 @@ def test_standardise_is_what_the_network_sees() -> None:
     learner = make_learner("sparc", seed=0)
     proposals(learner, stream(50))
     states = np.random.default_rng(2).random((7, 3), dtype=np.float32)
-    expected = learner._normalised(torch.from_numpy(states)).double().numpy()
+    expected = learner.inputs(torch.from_numpy(states)).double().numpy()
     assert np.allclose(learner.standardise(states), expected, atol=1e-6)
     spread = learner.standardise(np.stack([o for o, _ in stream(50)]))
     assert np.allclose(spread.std(axis=0), 1.0, atol=0.05)  # one unit: one standard deviation

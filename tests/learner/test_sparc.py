@@ -7,7 +7,7 @@ import pytest
 import torch
 
 from app.learner import make_learner
-from app.learner.sparc import Ensemble, PriorSettings, SparcConfig, SparcLearner
+from app.learner.sparc import Ensemble, SparcConfig, SparcLearner
 from tests.learner.conftest import accuracy, proposals, round_trip, stream, train
 
 
@@ -228,7 +228,7 @@ def test_as_prior_keeps_the_proposals_lowers_the_confidence_and_marks_the_replay
     probe = [obs for obs, _ in stream(100, seed=8)]
     before = [learner.propose(x) for x in probe]
     inputs = learner.state_dict()["inputs"]
-    rng = learner._generator.get_state()
+    rng = learner.state_dict()["generator"]
     learner.as_prior()
     after = [learner.propose(x) for x in probe]
     # Scaling every member's logits keeps each member's winner; the winner of their mean
@@ -241,18 +241,18 @@ def test_as_prior_keeps_the_proposals_lowers_the_confidence_and_marks_the_replay
     now = learner.state_dict()["inputs"]
     assert now["count"] == 10 and now["mean"] == inputs["mean"]
     np.testing.assert_allclose(np.array(now["m2"]) / 10, np.array(inputs["m2"]) / 400, rtol=1e-12)
-    assert torch.equal(learner._generator.get_state(), rng)  # no randomness used
+    assert torch.equal(learner.state_dict()["generator"], rng)  # no randomness used
 
 
 def test_minibatches_after_as_prior_draw_prior_decisions_less_and_less() -> None:
     learner = _pretrained()
-    learner.as_prior(PriorSettings(strength=20.0))
+    assert learner.config.prior_strength == 20.0
+    learner.as_prior()
+    prior = torch.from_numpy(learner.replay.states(0, 400).copy())
 
-    def prior_share() -> float:
-        x, _ = learner._minibatch()
-        raw = x * (1 / learner._scale[:3]) - learner._offset[:3] / learner._scale[:3]
-        prior = learner._replay[:400, :3]
-        drawn = torch.isclose(raw.reshape(-1, 1, 3), prior, atol=1e-5).all(dim=2).any(dim=1)
+    def prior_share(*, only_new: bool = False) -> float:
+        raw = learner.replay.minibatch(torch.Generator().manual_seed(0), only_new=only_new)[..., :3]
+        drawn = (raw.reshape(-1, 1, 3) == prior).all(dim=2).any(dim=1)
         return float(drawn.float().mean())
 
     shares = []
@@ -262,8 +262,7 @@ def test_minibatches_after_as_prior_draw_prior_decisions_less_and_less() -> None
         if learner.decisions - 400 in (1, 20, 300):
             shares.append(prior_share())
     assert shares[0] > 0.9 and 0.4 < shares[1] < 0.6 and shares[2] < 0.12
-    learner._only_new = True  # what the updates after a surprise draw: the new child's only
-    assert prior_share() == 0.0
+    assert prior_share(only_new=True) == 0.0  # what the updates after a surprise draw
 
 
 def test_after_as_prior_it_learns_a_moved_boundary_and_round_trips_bit_for_bit() -> None:
@@ -292,8 +291,8 @@ def test_a_state_saved_before_as_prior_existed_loads_as_not_prior() -> None:
 
 
 @pytest.mark.parametrize(
-    "field, value", [("strength", -1.0), ("inputs", 0), ("shrink", 0.0), ("shrink", 1.5)]
+    "field, value", [("prior_strength", -1.0), ("prior_inputs", 0), ("shrink", 0.0), ("shrink", 1.5)]
 )
 def test_bad_prior_settings_are_refused(field: str, value: object) -> None:
     with pytest.raises(ValueError, match=field):
-        PriorSettings(**{field: value})  # type: ignore[arg-type]
+        SparcConfig(**{field: value})  # type: ignore[arg-type]

@@ -117,9 +117,7 @@ def test_on_a_rule_of_thresholds_the_tree_keeps_proposing() -> None:
 
 def make_learner_tree_scores(learner, obs: np.ndarray) -> tuple[float, ...]:
     """The scores the young tree itself gives ``obs`` (what the learner proposes while it leads)."""
-    from app.learner.tree import young_tree
-
-    probs, _, _ = tree_proposal(young_tree(learner), obs)
+    probs, _, _ = tree_proposal(learner.tree.current(learner.phase().tree), obs)
     return tuple(2.0 * q - 1.0 for q in probs)
 
 
