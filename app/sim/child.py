@@ -19,6 +19,7 @@ judges the true state.
 
 from __future__ import annotations
 
+import hashlib
 from dataclasses import asdict, dataclass, replace
 from typing import Any
 
@@ -143,6 +144,17 @@ class ThresholdDrift:
         return ChildProfile(m + f * (self.target(m) - m), e + f * (self.target(e) - e), profile.name)
 
 
+def _stream_key(rng: np.random.Generator) -> list[int]:
+    """A seed for another stream from ``rng``'s state (read, not advanced)."""
+    state = rng.bit_generator.state
+    inner = state.get("state")
+    if isinstance(inner, dict) and "state" in inner:  # PCG64 (gymnasium's) and its kin
+        value = int(inner["state"])
+    else:  # pragma: no cover - another bit generator: its whole state, as text, hashed stably
+        value = int.from_bytes(hashlib.sha256(repr(state).encode()).digest()[:16], "little")
+    return [value & (2**64 - 1), value >> 64, 0x6E6F6973]  # the last word: "nois"
+
+
 def _f32(x: float) -> float:
     return float(np.float32(x))
 
@@ -204,8 +216,10 @@ class ChildEnv(gym.Env[np.ndarray, np.int64]):
             state = np.array([d.initial_performance, e, m])
         self._state = self._round(state)
         self._steps = 0
-        if self.observation_noise:  # a stream of its own, drawn after the start: dynamics unchanged
-            self._noise_rng = np.random.default_rng(int(self.np_random.integers(2**63)))
+        if self.observation_noise:
+            # A stream of its own, seeded from the dynamics' state without drawing from it, so the
+            # child's trajectory is the one it has without noise, step for step.
+            self._noise_rng = np.random.default_rng(_stream_key(self.np_random))
         self._apply_change()
         return self._obs(), self._info(good=None)
 
