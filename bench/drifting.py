@@ -9,6 +9,7 @@
   supervisor judges the true state. ``rule`` is the supervisor's exact rule applied to the noisy
   view (the floor a learner that sees only that view can reach, on average).
 - ``fixed``: each child at its drifted end (0.8/0.8 for ``high``...), the reference for ``drift``.
+- ``own``: each child as it is (no drift, no noise): the no-regression check.
 
 Per learner and part: interventions in the first 100, in all, the last-200 rate (mean over
 seeds and children), and CPU ms per decision (``process_time`` of the whole run over its steps).
@@ -28,7 +29,7 @@ import numpy as np
 from bench.common import pool_map
 
 CHILDREN: tuple[str, ...] = ("high", "asymmetric", "low")
-PARTS: tuple[str, ...] = ("drift", "noise", "fixed")
+PARTS: tuple[str, ...] = ("drift", "noise", "fixed", "own")
 
 
 @dataclass(frozen=True, slots=True)

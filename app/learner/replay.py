@@ -102,7 +102,8 @@ class Replay:
     def supersede(self, radius: float, standardise: Callable[[torch.Tensor], torch.Tensor]) -> int:
         """Drop the prior decisions within ``radius`` of the newest (in standardised inputs) that
         chose another action than it; how many were dropped."""
-        n, p = self.decisions, min(self.prior, self.decisions - 1)
+        n = self.decisions
+        p = min(self.prior, n - 1)
         action = int(self._rows_np[n - 1, N_INPUTS:].argmax())
         rows = standardise(self._rows[:n])
         distance = (rows[:p, :N_INPUTS] - rows[n - 1, :N_INPUTS]).square().sum(dim=1)

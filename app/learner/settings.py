@@ -103,12 +103,12 @@ class SparcConfig:
     )
     recent_window: int = knob(200, "replay", _positive, "How many of the last decisions count as recent.")
     half_life: int = knob(
-        0,
+        100,
         "replay",
         _non_negative,
-        "The rest of each minibatch draws a decision of age a with weight 2^(-a / half_life) (0: every "
-        "decision alike): a child who drifts slowly is followed, old decisions no longer outvoting the "
-        "current ones.",
+        "While the child moves (moving_rate), the rest of each minibatch draws a decision of age a with "
+        "weight 2^(-a / half_life) (0: every decision alike): a child who drifts slowly is followed, "
+        "old decisions outvoting the current ones less.",
     )
     # -- inputs ------------------------------------------------------------------------------
     normalise: bool = knob(
@@ -135,9 +135,8 @@ class SparcConfig:
         8,
         "schedule",
         _non_negative,
-        "Extra updates, at once, when the executed action is not the one proposed, times the confidence "
-        "it was proposed at: a surprise where the learner was sure (a change, a new region) is learnt "
-        "from at once, one near a boundary it was unsure of (noise, a fine boundary) hardly.",
+        "Extra updates, at once, when the executed action is not the one the networks proposed (above "
+        "noisy_rate: times the confidence they proposed it at).",
     )
     boost: int = knob(
         500,
@@ -200,6 +199,29 @@ class SparcConfig:
         _non_negative,
         "On a surprise, prior decisions within this distance of it (standardised inputs) that chose "
         "another action leave the replay (0: never).",
+    )
+    rate_window: int = knob(
+        100,
+        "schedule",
+        _positive,
+        "The surprise rate (the share of recent decisions that surprised the networks) is an "
+        "exponential average over about this many decisions; noisy_rate and moving_rate read it.",
+    )
+    noisy_rate: float = knob(
+        0.2,
+        "schedule",
+        _unit,
+        "Above this surprise rate the child is seen through noise (or follows no rule the networks "
+        "can draw): a surprise then gets surprise_updates times the confidence it was proposed at, "
+        "few where the networks were unsure (near a boundary: noise), all where they were sure (a "
+        "change) (1: always surprise_updates).",
+    )
+    moving_rate: float = knob(
+        0.025,
+        "replay",
+        _unit,
+        "Above this surprise rate (a settled learner's is about 0.01) the child is taken to be "
+        "moving and the replay draws by recency (half_life); below it every decision alike (1: never).",
     )
     # -- prior -------------------------------------------------------------------------------
     prior_strength: float = knob(
@@ -342,3 +364,7 @@ def knob_table() -> str:
                 assert f.default is not MISSING
                 lines.append(f"| {part} | `{f.name}` | {f.default!r} | {f.metadata['doc']} |")
     return "\n".join(lines)
+
+
+if __name__ == "__main__":  # python -m app.learner.settings: the table for docs/learners.md
+    print(knob_table())

@@ -119,7 +119,7 @@ class SparcLearner:
             batch_size=c.batch_size,
             recent_share=c.recent_share,
             recent_window=c.recent_window,
-            half_life=c.half_life,
+            half_life=0,  # set per decision: only while the child moves (``moving_rate``)
         )
         self.inputs = Standardiser(enabled=c.normalise, floor=c.std_floor)
         self.detector = ChangeDetector(
@@ -144,6 +144,10 @@ class SparcLearner:
         """Prior decisions dropped by ``supersede_radius``."""
         self.clock = 0
         """Decisions learnt from, ever (the replay may have dropped some)."""
+        self.surprise_rate = 0.0
+        """The share of recent decisions that surprised the networks (an exponential average over
+        about ``rate_window`` decisions): where it is high the child is seen through noise, or
+        moves, and the schedule and the replay say so."""
         self._guess: _Guess | None = None
 
     # -- where the learner is ----------------------------------------------------------------
@@ -231,6 +235,8 @@ class SparcLearner:
         c = self.config
         due = self.replay.decisions % c.update_every == 0  # before supersede moves the count
         surprised = predicted != action
+        self.surprise_rate += (float(surprised) - self.surprise_rate) / c.rate_window
+        self.replay.half_life = c.half_life if self.surprise_rate > c.moving_rate else 0
         if surprised:
             self.surprises += 1
             if self.detector.update(self.clock, confidence):
@@ -241,7 +247,10 @@ class SparcLearner:
         self._follow(phase, predicted, confidence)
         if phase.boost:
             return (c.boost_surprise_updates if surprised else 0), 1
-        return (c.surprise_updates if surprised else 0), int(due)
+        extra = c.surprise_updates
+        if self.surprise_rate > c.noisy_rate:  # surprises are frequent: most are noise, few a change
+            extra = round(extra * confidence)
+        return (extra if surprised else 0), int(due)
 
     def _changed(self) -> None:
         """A detected change: the decisions before the run of surprises become prior ones (not
@@ -364,6 +373,7 @@ class SparcLearner:
             "replay": {"obs": replay["obs"], "actions": replay["actions"]},
             "inputs": self.inputs.state_dict(),
             "surprises": self.surprises,
+            "surprise_rate": self.surprise_rate,
             "change": {"clock": self.clock, "superseded": self.superseded, **self.detector.state_dict()},
             "generator": self._generator.get_state(),
             "prior": replay["prior"],
@@ -387,6 +397,9 @@ class SparcLearner:
         # The input statistics are those of every decision seen, kept even if the replay was cut.
         self.inputs.load_state_dict(state["inputs"])
         self.surprises = int(state["surprises"])
+        self.surprise_rate = float(state.get("surprise_rate", 0.0))  # absent: saved before it
+        c = self.config
+        self.replay.half_life = c.half_life if self.surprise_rate > c.moving_rate else 0
         change = state.get("change") or {"clock": self.replay.decisions}  # absent: saved before
         self.clock = int(change.get("clock", 0))
         self.superseded = int(change.get("superseded", 0))

@@ -212,18 +212,21 @@ class TreeExpert:
         """The tree of the child's decisions while the learner is new to it (else None); with a
         kept tree, that one instead while it leads (:meth:`kept_leads`).
 
-        Regrown only when the newest decision is one the tree got wrong or left open (in a gap),
-        and every ``regrow_every`` decisions: otherwise the tree would be much the same, and
-        growing it is most of its cost. Which decisions it was grown on is part of the state."""
+        Regrown only when the newest decision is one the tree got wrong or left open (in a gap)
+        while it leads, and every ``regrow_every`` decisions: otherwise the tree would be much the
+        same, and growing it is most of its cost (a tree that does not lead is only scored: on a
+        noisy view of the child it loses the lead and would be regrown after every third
+        decision). Which decisions it was grown on is part of the state."""
         if not 0 < w.decisions - w.first < w.length:
             return None
-        self._tree = self._regrown(self._tree, w, keep=False)
+        leads = self.leads(w.first)
+        self._tree = self._regrown(self._tree, w, keep=False, leads=leads)
         if not w.keeps_old:
             return self._tree.tree
-        self._kept = self._regrown(self._kept, w, keep=True)
+        self._kept = self._regrown(self._kept, w, keep=True, leads=leads)
         return self._kept.tree if self.kept_leads() else self._tree.tree
 
-    def _regrown(self, cached: _Grown | None, w: Window, *, keep: bool) -> _Grown:
+    def _regrown(self, cached: _Grown | None, w: Window, *, keep: bool, leads: bool) -> _Grown:
         first, n, clock = w.first, w.decisions, w.clock
         if cached is not None and (cached.first, cached.decisions, cached.clock) == (first, n, clock):
             return cached
@@ -234,7 +237,7 @@ class TreeExpert:
         ):
             newest = self.replay.rows(n - 1, n)[0]
             _, action, confidence = tree_proposal(cached.tree, newest[:3])
-            if action == int(newest[3:].argmax()) and confidence >= 1.0:
+            if not leads or (action == int(newest[3:].argmax()) and confidence >= 1.0):
                 return _Grown(first, n, clock, cached.grown, cached.tree)
         return _Grown(first, n, clock, n, self.grow(first, n, keep=keep, moved=clock - n))
 
