@@ -136,7 +136,7 @@ class SparcConfig:
         "schedule",
         _non_negative,
         "Extra updates, at once, when the executed action is not the one the networks proposed (above "
-        "noisy_rate: times the confidence they proposed it at).",
+        "noisy_rate: only where they were sure).",
     )
     boost: int = knob(
         500,
@@ -212,9 +212,9 @@ class SparcConfig:
         "schedule",
         _unit,
         "Above this surprise rate the child is seen through noise (or follows no rule the networks "
-        "can draw): a surprise then gets surprise_updates times the confidence it was proposed at, "
-        "few where the networks were unsure (near a boundary: noise), all where they were sure (a "
-        "change) (1: always surprise_updates).",
+        "can draw): only a surprise that looks like a change (proposed at a confidence of at least "
+        "change_confident) then gets surprise_updates; the others, near a boundary, would chase the "
+        "noise (1: always surprise_updates).",
     )
     moving_rate: float = knob(
         0.025,

@@ -248,8 +248,8 @@ class SparcLearner:
         if phase.boost:
             return (c.boost_surprise_updates if surprised else 0), 1
         extra = c.surprise_updates
-        if self.surprise_rate > c.noisy_rate:  # surprises are frequent: most are noise, few a change
-            extra = round(extra * confidence)
+        if self.surprise_rate > c.noisy_rate and confidence < c.change_confident:
+            extra = 0  # surprises are frequent and this one came where the networks were unsure: noise
         return (extra if surprised else 0), int(due)
 
     def _changed(self) -> None:
@@ -318,12 +318,16 @@ class SparcLearner:
         Call it once training on earlier children is over (``sparc retrain`` does): the kept
         decisions become prior ones, drawn less and less as the new child's accumulate
         (``prior_strength``); the input statistics keep their mean and deviation but count for
-        ``prior_inputs`` decisions; the weights are shrunk (``shrink``). Proposals do not change;
-        the confidence falls. Uses no randomness; part of :meth:`state_dict`.
+        ``prior_inputs`` decisions; the weights are shrunk (``shrink``); the surprise rate starts
+        again (retraining on shuffled earlier children surprises often: that is not the new
+        child's noise). Proposals do not change; the confidence falls. Uses no randomness; part
+        of :meth:`state_dict`.
         """
         c = self.config
         self._mark_prior(self.replay.decisions, c.prior_strength, c.prior_inputs)
         self.detector.restart(self.clock, new_child=True)  # a new child surprises anyway
+        self.surprise_rate = 0.0  # none of the new child's surprises seen yet
+        self.replay.half_life = 0
         self._guess = None
 
     def _mark_prior(self, decisions: int, strength: float, inputs: int) -> None:

@@ -27,7 +27,7 @@ def test_on_a_settled_child_the_surprise_rate_is_low_and_nothing_is_gated() -> N
     assert learner.replay.half_life == 0  # type: ignore[attr-defined]
 
 
-def test_where_surprises_are_frequent_a_surprise_gets_updates_in_proportion_to_confidence() -> None:
+def test_where_surprises_are_frequent_only_a_confident_surprise_gets_extra_updates() -> None:
     learner = make_learner("sparc", seed=0, tree_decisions=0, linear_decisions=0)
     proposals(learner, noisy_stream(400, flip=0.5))
     assert learner.surprise_rate > learner.config.noisy_rate  # type: ignore[attr-defined]
@@ -40,8 +40,9 @@ def test_where_surprises_are_frequent_a_surprise_gets_updates_in_proportion_to_c
         learner.learn(obs, action)
         if proposal.action != action:
             counted.append((learner.updates - before - int(due), proposal.confidence))  # type: ignore[attr-defined]
-    assert counted and all(extra == round(8 * confidence) for extra, confidence in counted)
-    assert any(extra < 8 for extra, _ in counted)
+    sure = learner.config.change_confident  # type: ignore[attr-defined]
+    assert counted and all(extra == (8 if confidence >= sure else 0) for extra, confidence in counted)
+    assert any(extra == 0 for extra, _ in counted)
 
 
 def test_the_surprise_rate_round_trips() -> None:
@@ -51,3 +52,11 @@ def test_the_surprise_rate_round_trips() -> None:
     again.load_state_dict(learner.state_dict())
     assert again.surprise_rate == learner.surprise_rate  # type: ignore[attr-defined]
     assert again.replay.half_life == learner.replay.half_life  # type: ignore[attr-defined]
+
+
+def test_as_prior_starts_the_surprise_rate_again() -> None:
+    learner = make_learner("sparc", seed=0)
+    proposals(learner, noisy_stream(300, flip=0.5))
+    assert learner.surprise_rate > learner.config.noisy_rate  # type: ignore[attr-defined]
+    learner.as_prior()  # type: ignore[attr-defined]
+    assert learner.surprise_rate == 0.0 and learner.replay.half_life == 0  # type: ignore[attr-defined]
