@@ -217,11 +217,13 @@ class SparcConfig:
         "noise (1: always surprise_updates).",
     )
     moving_rate: float = knob(
-        0.025,
+        1.0,
         "replay",
         _unit,
-        "Above this surprise rate (a settled learner's is about 0.01) the child is taken to be "
-        "moving and the replay draws by recency (half_life); below it every decision alike (1: never).",
+        "Above this surprise rate (a settled learner's is about 0.01, a drifting child's 0.03-0.05) "
+        "the child is taken to be moving and the replay draws by recency (half_life); below it every "
+        "decision alike (1: never, the default: 0.025 took a drifting child's last-200 rate from "
+        "4.3 to 4.0 % and cost a pretrained learner about one intervention in 1000).",
     )
     # -- prior -------------------------------------------------------------------------------
     prior_strength: float = knob(

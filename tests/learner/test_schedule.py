@@ -22,16 +22,15 @@ def test_on_a_settled_child_the_surprise_rate_is_low_and_nothing_is_gated() -> N
     learner = make_learner("sparc", seed=0)
     env = ChildEnv("low")
     run(env, learner, FollowingSupervisor(env), 800, seed=0)
-    c = learner.config  # type: ignore[attr-defined]
-    assert learner.surprise_rate < c.moving_rate < c.noisy_rate  # type: ignore[attr-defined]
+    assert learner.surprise_rate < 0.025 < learner.config.noisy_rate  # type: ignore[attr-defined]
     assert learner.replay.half_life == 0  # type: ignore[attr-defined]
 
 
 def test_where_surprises_are_frequent_only_a_confident_surprise_gets_extra_updates() -> None:
-    learner = make_learner("sparc", seed=0, tree_decisions=0, linear_decisions=0)
+    learner = make_learner("sparc", seed=0, tree_decisions=0, linear_decisions=0, moving_rate=0.025)
     proposals(learner, noisy_stream(400, flip=0.5))
     assert learner.surprise_rate > learner.config.noisy_rate  # type: ignore[attr-defined]
-    assert learner.replay.half_life == learner.config.half_life  # type: ignore[attr-defined]
+    assert learner.replay.half_life == learner.config.half_life  # the child "moves": by recency
     counted = []
     for obs, action in noisy_stream(200, flip=0.5, seed=4):
         proposal = learner.propose(obs)
@@ -46,7 +45,7 @@ def test_where_surprises_are_frequent_only_a_confident_surprise_gets_extra_updat
 
 
 def test_the_surprise_rate_round_trips() -> None:
-    learner = make_learner("sparc", seed=0)
+    learner = make_learner("sparc", seed=0, moving_rate=0.025)
     proposals(learner, noisy_stream(150, flip=0.5))
     again = make_learner("sparc", seed=1)
     again.load_state_dict(learner.state_dict())
@@ -55,7 +54,7 @@ def test_the_surprise_rate_round_trips() -> None:
 
 
 def test_as_prior_starts_the_surprise_rate_again() -> None:
-    learner = make_learner("sparc", seed=0)
+    learner = make_learner("sparc", seed=0, moving_rate=0.025)
     proposals(learner, noisy_stream(300, flip=0.5))
     assert learner.surprise_rate > learner.config.noisy_rate  # type: ignore[attr-defined]
     learner.as_prior()  # type: ignore[attr-defined]
