@@ -135,6 +135,15 @@ class SessionSpec:
     null: it never changes. Give both or neither."""
     change_to: PaperChild | None = None
     """The paper's child the simulated child becomes at ``change_at``."""
+    drift: Annotated[float, Strict(), Field(ge=-1.0, le=1.0, allow_inf_nan=False)] | None = None
+    """The simulated child's thresholds drift by this over ``drift_steps`` steps, the supervisor
+    following them (to 0.95 where they would pass 1; ``app.sim.ThresholdDrift``,
+    ``docs/child-model.md``); null or 0: they do not drift."""
+    drift_steps: Annotated[int, Strict(), Field(ge=1, lt=SEED_LIMIT)] = 1000
+    """Over how many steps the thresholds drift (then they stay)."""
+    observation_noise: Annotated[float, Strict(), Field(ge=0.0, le=0.5, allow_inf_nan=False)] = 0.0
+    """The learner sees the child's state plus Gaussian noise of this standard deviation per value;
+    the supervisor and the expert judge the true state (0: the learner sees the state)."""
 
     def __post_init__(self) -> None:
         for name, vocabulary in _VOCABULARIES.items():

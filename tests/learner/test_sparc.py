@@ -7,7 +7,7 @@ import pytest
 import torch
 
 from app.learner import make_learner
-from app.learner.sparc import Ensemble, PriorSettings, SparcConfig, SparcLearner
+from app.learner.sparc import Ensemble, SparcConfig, SparcLearner
 from tests.learner.conftest import accuracy, proposals, round_trip, stream, train
 
 
@@ -36,7 +36,7 @@ def test_the_hand_written_backward_pass_matches_autograd() -> None:
     with torch.no_grad():
         net.backward(x, onehot)
     flat = net.flat.clone().requires_grad_(True)
-    views = net._views(flat)
+    views = net.views(flat)
     h = torch.relu(torch.baddbmm(views["b1"], x, views["w1"]))
     logits = torch.baddbmm(views["b2"], h, views["w2"])
     loss = -(torch.log_softmax(logits, dim=2) * onehot).sum()
@@ -45,25 +45,27 @@ def test_the_hand_written_backward_pass_matches_autograd() -> None:
     torch.testing.assert_close(net.grad, flat.grad, rtol=1e-5, atol=1e-6)
 
 
-def test_the_update_is_torchs_adam() -> None:
-    learner = SparcLearner(SparcConfig(members=2, hidden=5, batch_size=8), seed=0)
-    flat = learner.net.flat.clone().requires_grad_(True)
-    optimiser = torch.optim.Adam([flat], lr=learner.config.learning_rate)
-    for obs, action in stream(30):
-        learner._store(torch.from_numpy(obs), action)
-        state = learner._generator.get_state()
+def test_the_ensembles_adam_step_is_torchs_adam() -> None:
+    net = Ensemble(members=2, hidden=5)
+    net.initialise(1.0, torch.Generator().manual_seed(0))
+    flat = net.flat.clone().requires_grad_(True)
+    optimiser = torch.optim.Adam([flat], lr=0.01, betas=(0.9, 0.999), eps=1e-8, foreach=False)
+    g = torch.Generator().manual_seed(1)
+    for _ in range(30):
+        x = torch.rand((2, 8, 3), generator=g)
+        onehot = torch.eye(3)[torch.randint(0, 3, (2, 8), generator=g)]
         with torch.no_grad():
-            x, onehot = learner._minibatch()
-        learner._generator.set_state(state)  # the same draw again for _update
-        with torch.no_grad():
-            learner._update()
+            net.backward(x, onehot)
+            net.adam_step(0.01, 0.9, 0.999, 1e-8)
         optimiser.zero_grad()
-        views = learner.net._views(flat)
+        views = net.views(flat)
         h = torch.relu(torch.baddbmm(views["b1"], x, views["w1"]))
         loss = -(torch.log_softmax(torch.baddbmm(views["b2"], h, views["w2"]), dim=2) * onehot).sum()
         loss.backward()
         optimiser.step()
-        torch.testing.assert_close(learner.net.flat, flat.detach(), rtol=1e-5, atol=1e-6)
+        torch.testing.assert_close(net.flat, flat.detach(), rtol=1e-5, atol=1e-6)
+    assert net.steps == 30
+    torch.testing.assert_close(net.m, optimiser.state[flat]["exp_avg"], rtol=1e-5, atol=1e-7)
 
 
 def test_proposals_have_three_scores_in_range_and_confidence_in_0_1() -> None:
@@ -226,7 +228,7 @@ def test_as_prior_keeps_the_proposals_lowers_the_confidence_and_marks_the_replay
     probe = [obs for obs, _ in stream(100, seed=8)]
     before = [learner.propose(x) for x in probe]
     inputs = learner.state_dict()["inputs"]
-    rng = learner._generator.get_state()
+    rng = learner.state_dict()["generator"]
     learner.as_prior()
     after = [learner.propose(x) for x in probe]
     # Scaling every member's logits keeps each member's winner; the winner of their mean
@@ -239,18 +241,18 @@ def test_as_prior_keeps_the_proposals_lowers_the_confidence_and_marks_the_replay
     now = learner.state_dict()["inputs"]
     assert now["count"] == 10 and now["mean"] == inputs["mean"]
     np.testing.assert_allclose(np.array(now["m2"]) / 10, np.array(inputs["m2"]) / 400, rtol=1e-12)
-    assert torch.equal(learner._generator.get_state(), rng)  # no randomness used
+    assert torch.equal(learner.state_dict()["generator"], rng)  # no randomness used
 
 
 def test_minibatches_after_as_prior_draw_prior_decisions_less_and_less() -> None:
     learner = _pretrained()
-    learner.as_prior(PriorSettings(strength=20.0))
+    assert learner.config.prior_strength == 20.0
+    learner.as_prior()
+    prior = torch.from_numpy(learner.replay.states(0, 400).copy())
 
-    def prior_share() -> float:
-        x, _ = learner._minibatch()
-        raw = x * (1 / learner._scale[:3]) - learner._offset[:3] / learner._scale[:3]
-        prior = learner._replay[:400, :3]
-        drawn = torch.isclose(raw.reshape(-1, 1, 3), prior, atol=1e-5).all(dim=2).any(dim=1)
+    def prior_share(*, only_new: bool = False) -> float:
+        raw = learner.replay.minibatch(torch.Generator().manual_seed(0), only_new=only_new)[..., :3]
+        drawn = (raw.reshape(-1, 1, 3) == prior).all(dim=2).any(dim=1)
         return float(drawn.float().mean())
 
     shares = []
@@ -260,8 +262,7 @@ def test_minibatches_after_as_prior_draw_prior_decisions_less_and_less() -> None
         if learner.decisions - 400 in (1, 20, 300):
             shares.append(prior_share())
     assert shares[0] > 0.9 and 0.4 < shares[1] < 0.6 and shares[2] < 0.12
-    learner._only_new = True  # what the updates after a surprise draw: the new child's only
-    assert prior_share() == 0.0
+    assert prior_share(only_new=True) == 0.0  # what the updates after a surprise draw
 
 
 def test_after_as_prior_it_learns_a_moved_boundary_and_round_trips_bit_for_bit() -> None:
@@ -290,8 +291,8 @@ def test_a_state_saved_before_as_prior_existed_loads_as_not_prior() -> None:
 
 
 @pytest.mark.parametrize(
-    "field, value", [("strength", -1.0), ("inputs", 0), ("shrink", 0.0), ("shrink", 1.5)]
+    "field, value", [("prior_strength", -1.0), ("prior_inputs", 0), ("shrink", 0.0), ("shrink", 1.5)]
 )
 def test_bad_prior_settings_are_refused(field: str, value: object) -> None:
     with pytest.raises(ValueError, match=field):
-        PriorSettings(**{field: value})  # type: ignore[arg-type]
+        SparcConfig(**{field: value})  # type: ignore[arg-type]
