@@ -354,3 +354,20 @@ def test_create_a_session_whose_child_changes(client: TestClient) -> None:
         assert r.status_code in (400, 422) and words in r.text
     r = client.post("/api/sessions", json={"change_at": 0, "change_to": "low"})
     assert r.status_code == 422
+
+
+def test_create_a_session_whose_child_drifts_or_is_seen_through_noise(client: TestClient) -> None:
+    s = create(client, child="high", drift=0.2, drift_steps=300, observation_noise=0.05, learner="random")
+    assert (s["drift"], s["drift_steps"], s["observation_noise"]) == (0.2, 300, 0.05)
+    plain = create(client)
+    assert (plain["drift"], plain["drift_steps"], plain["observation_noise"]) == (None, 1000, 0.0)
+    before = client.get("/api/sessions").json()
+    for body, field in [
+        ({"drift": 2.0}, "drift"),
+        ({"drift": "0.2"}, "drift"),
+        ({"drift_steps": 0}, "drift_steps"),
+        ({"observation_noise": 0.9}, "observation_noise"),
+    ]:
+        r = client.post("/api/sessions", json=body)
+        assert r.status_code == 422 and field in r.text, (body, r.text)
+    assert client.get("/api/sessions").json() == before  # nothing was created
