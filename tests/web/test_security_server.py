@@ -199,7 +199,7 @@ def test_half_sent_bodies_are_closed_and_others_are_still_answered(settings: Set
             s = connect(server)
             s.sendall(
                 b"POST /api/sessions HTTP/1.1\r\nHost: 127.0.0.1\r\nContent-Type: application/json\r\n"
-                b"Authorization: Bearer " + token.encode() + b"\r\nContent-Length: 100\r\n\r\n{\"name\": "
+                b"Authorization: Bearer " + token.encode() + b'\r\nContent-Length: 100\r\n\r\n{"name": '
             )
             halves.append(s)
         for s in halves:
