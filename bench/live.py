@@ -95,6 +95,7 @@ class Server:
             # The benchmark's load is many sessions of one user, all with traffic.
             SPARC_MAX_RUNNING_PER_USER="10000",
             SPARC_MAX_RUNNING_SESSIONS="10000",
+            SPARC_MAX_STREAMS_PER_USER="10000",  # a page's stream on every one of them
         )
         env.update(self.extra_env)
         with self.log.open("wb") as log:
