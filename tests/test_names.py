@@ -17,8 +17,6 @@ APP = Path(__file__).resolve().parent.parent / "app"
 #: Parameters by these names take one of our own classes (a learner, the store, a service, a
 #: live session, a spec, a session's record); annotated ``Any``, they say nothing of which.
 OUR_CLASSES = frozenset({"learner", "store", "service", "live", "session", "spec", "info"})
-#: app/learner is being reworked in another branch (issue 29); its parameters are checked there.
-NOT_YET = ("app/learner/",)
 
 
 def module_name(path: Path, root: Path = APP) -> str:
@@ -99,11 +97,9 @@ def _dotted(node: ast.expr, modules: dict[str, str]) -> str | None:
 
 def any_typed_parameters(root: Path = APP) -> Iterator[str]:
     """``path:line: function(name: Any)`` for each parameter named as one of our classes
-    (:data:`OUR_CLASSES`) and annotated ``Any`` (or ``typing.Any``), outside :data:`NOT_YET`."""
+    (:data:`OUR_CLASSES`) and annotated ``Any`` (or ``typing.Any``)."""
     for _module, (path, tree) in sources(root).items():
         where = path.relative_to(root.parent)
-        if str(where).startswith(NOT_YET):
-            continue
         for node in ast.walk(tree):
             if not isinstance(node, ast.FunctionDef | ast.AsyncFunctionDef | ast.Lambda):
                 continue
@@ -163,6 +159,7 @@ def test_the_checks_find_what_they_look_for(tmp_path: Path) -> None:
         ]
     )
     assert sorted(any_typed_parameters(app)) == [
+        "app/learner/sparc.py:2: make(learner: Any)",  # the learner's own modules too
         "app/web/pages.py:9: route(spec: Any)",
         "app/web/pages.py:9: route(store: Any)",
     ]
