@@ -56,7 +56,7 @@ class LinearPath:
         """A few Newton steps on the decisions ``states``/``actions`` (a new ``start``: from zero)."""
         if start != self.start:
             self.theta, self.start = np.zeros((N_FEATURES, N_ACTIONS)), start
-        f = _features(states)
+        f = features(states)
         y = np.zeros((len(actions), N_ACTIONS))
         y[np.arange(len(actions)), actions] = 1.0
         self.theta = _newton(f, y, self.theta, self.ridge, self.iterations)
@@ -96,7 +96,8 @@ def _linear_winner(linear: np.ndarray) -> tuple[int, float]:
     return int(linear.argmax()), float(ranked[-1] - ranked[-2])
 
 
-def _features(states: np.ndarray) -> np.ndarray:
+def features(states: np.ndarray) -> np.ndarray:
+    """The linear path's inputs: each state centred and scaled by ``SCALE``, and a constant 1."""
     x = (np.asarray(states, dtype=np.float64).reshape(-1, 3) - 0.5) * SCALE
     return np.hstack([x, np.ones((len(x), 1))])
 

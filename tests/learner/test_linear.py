@@ -7,7 +7,7 @@ import pytest
 import torch
 
 from app.learner import make_learner
-from app.learner.linear import LinearPath, _features, combine, combined_action
+from app.learner.linear import LinearPath, combine, combined_action, features
 from tests.learner.conftest import first_interventions, proposals, round_trip, stream, train
 
 NO_TREE = {"tree_decisions": 0}  # the linear path proposes from the first decision (test_tree.py: the tree)
@@ -18,7 +18,7 @@ def test_the_fit_converges_to_the_penalised_optimum(labelled_set) -> None:
     path = LinearPath(ridge=1e-2)
     for _ in range(10):
         path.fit(states, labels, start=0)
-    f = _features(states)
+    f = features(states)
     z = f @ path.theta
     p = np.exp(z - z.max(axis=1, keepdims=True))
     p /= p.sum(axis=1, keepdims=True)
