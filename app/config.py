@@ -45,6 +45,11 @@ class Settings(BaseSettings):
     reload the running sessions at start; other requests run in FastAPI's own thread pool, and
     torch and database work never run on the event loop. A decision holds the GIL most of its
     time, so more threads only share it (``docs/scaling.md``)."""
+    freeze_heap: bool = True
+    """``sparc serve`` loads the learners' code before its sockets open and then moves the heap out
+    of the garbage collector's sight (``app/server.py``, :func:`~app.server.freeze_heap`): a full
+    collection then walks what the live sessions built, not every imported module's objects, and
+    pauses the server for some milliseconds instead of some hundreds (``docs/scaling.md``)."""
     access_log: bool = False
     """One log line per request (uvicorn's access log); off by default: it costs CPU per decision."""
 

@@ -15,6 +15,8 @@ Limits per client address (a later need) belong here too: the wrapper sees each 
 from __future__ import annotations
 
 import asyncio
+import gc
+import logging
 import socket
 import threading
 import time
@@ -25,6 +27,8 @@ import uvicorn
 from uvicorn.protocols.http.httptools_impl import HttpToolsProtocol
 
 from app.config import Settings
+
+log = logging.getLogger("uvicorn.error")  # uvicorn's own log: its startup lines are printed beside ours
 
 #: What a connection beyond its address's share gets before it closes.
 TOO_MANY = (
@@ -233,11 +237,59 @@ class Server(uvicorn.Server):
     each page is told the server is stopping, and reconnects when it is back.
     """
 
+    def __init__(self, config: uvicorn.Config, *, freeze_heap: bool = False) -> None:
+        super().__init__(config)
+        self.freeze_heap = freeze_heap
+        """Whether the heap as of the end of startup leaves the garbage collector's sight (below)."""
+        self.frozen: int | None = None
+        """How many objects that moved (None until then)."""
+
+    async def startup(self, sockets: list[socket.socket] | None = None) -> None:
+        if self.freeze_heap:
+            warm_up()  # before the sockets open: no request waits for it
+        await super().startup(sockets)
+        if self.freeze_heap and self.started:
+            self.frozen = freeze_heap()
+            log.info("%d objects of the startup heap moved out of the garbage collector's sight", self.frozen)
+
     async def shutdown(self, sockets: list[socket.socket] | None = None) -> None:
         from app.web.events import end_streams
 
         end_streams(self.config.app)
         await super().shutdown(sockets)
+
+
+def warm_up() -> None:
+    """Import and run once what a live session's learner needs, so that it is loaded (and frozen,
+    :func:`freeze_heap`) at startup rather than by the first session: torch and the learners'
+    modules are imported on first use, and torch builds its operators' Python objects on their
+    first call."""
+    import numpy as np
+
+    from app.learner import configure_torch, make_learner
+
+    configure_torch()
+    for name in ("sparc", "paper"):
+        learner = make_learner(name, seed=0)
+        for i in range(3):
+            obs = np.array([0.2 * i, 0.5, 0.1], dtype=np.float32)
+            learner.propose(obs)
+            learner.learn(obs, i % 3)
+
+
+def freeze_heap() -> int:
+    """Move every object alive now (the imported modules, the app, its services, the learners'
+    code after :func:`warm_up`) out of the garbage collector's generations; returns how many.
+
+    A full collection walks every tracked object, and torch, numpy, SQLAlchemy, FastAPI and
+    pydantic bring some hundreds of thousands: under 200 live sessions each full collection
+    stopped every decision and event for 100–460 ms (``docs/scaling.md``, "The collector's
+    pauses"). Frozen objects are still freed when their count of references falls to zero; only a
+    cycle among them is never collected, and what the server builds at startup lives as long as
+    the process anyway."""
+    gc.collect()
+    gc.freeze()
+    return gc.get_freeze_count()
 
 
 def free_port(host: str = "127.0.0.1") -> int:

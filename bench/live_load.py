@@ -114,7 +114,7 @@ class Result:
         return self.decisions / self.elapsed_s if self.elapsed_s else 0.0
 
 
-def _summary(values: list[float]) -> dict[str, float]:
+def percentiles(values: list[float]) -> dict[str, float]:
     s = Summary.of(values)
     return {"n": s.n, "p50": s.median, "p90": s.p90, "p99": s.p99, "max": s.max}
 
@@ -128,7 +128,7 @@ def _client_main(url: str, token: str, sessions: list[Live], hz: float, seconds:
     return trace.latencies_ms, trace.errors, trace.error_samples, trace.sent
 
 
-def _paced(server: Server, sessions: list[Live], sc: Scenario) -> Trace:
+def paced(server: Server, sessions: list[Live], sc: Scenario) -> Trace:
     """The sessions split over ``sc.procs`` client processes; their traces merged."""
     shares = [sessions[i :: sc.procs] for i in range(sc.procs)]
     trace = Trace()
@@ -245,7 +245,7 @@ def run_scenario(
         else:
             ids = [s.id for s in random.Random(3).sample(sessions, min(sc.streams, sc.n))]
             with Listeners(server.url, ids) as listeners:
-                trace = _paced(server, sessions, sc)
+                trace = paced(server, sessions, sc)
             elapsed = time.perf_counter() - t0
             arrivals = listeners.arrivals
             sse = [(arrivals[p] - t) * 1000 for p, t in trace.sent.items() if p in arrivals]
@@ -265,8 +265,8 @@ def run_scenario(
         trace.errors,
         trace.error_samples[:3],
         elapsed,
-        _summary(trace.latencies_ms),
-        _summary(sse),
+        percentiles(trace.latencies_ms),
+        percentiles(sse),
         cpu * per,
         parts,
     )
@@ -278,9 +278,11 @@ def _multi(sc: Scenario) -> Result:
 
     trace, elapsed, cpu = closed_trace(sc.servers, sc.n, sc.learner, sc.seconds, sqlite=True)
     per = 1000 / max(1, trace.decisions)
-    summary = _summary(trace.latencies_ms)
+    summary = percentiles(trace.latencies_ms)
     errors = trace.error_samples[:3]
-    return Result(sc.name, trace.decisions, trace.errors, errors, elapsed, summary, _summary([]), cpu * per)
+    return Result(
+        sc.name, trace.decisions, trace.errors, errors, elapsed, summary, percentiles([]), cpu * per
+    )
 
 
 def markdown(results: list[Result]) -> str:

@@ -46,4 +46,4 @@ def register(cli: typer.Typer) -> None:
         except StoreError as exc:
             raise fail(str(exc)) from None
         print(f"SPARC Studio on http://{settings.host}:{settings.port}  (database {settings.database_url})")
-        Server(uvicorn_config(settings, log_level="info")).run()
+        Server(uvicorn_config(settings, log_level="info"), freeze_heap=settings.freeze_heap).run()

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -73,6 +74,12 @@ def test_serve_applies_migrations_and_ends_open_streams_itself_when_it_stops(
         assert proc.stdout is not None
         log = proc.stdout.read().decode()
         assert "Traceback" not in log and "Cancel" not in log, log[-2000:]
+        # The learners were loaded before the sockets opened, and the startup heap frozen: the
+        # imports alone are well over 100,000 objects (a full collection then skips them).
+        frozen = re.search(
+            r"(\d+) objects of the startup heap moved out of the garbage collector's sight", log
+        )
+        assert frozen is not None and int(frozen.group(1)) > 100_000, log[-2000:]
         assert db.exists()
     finally:
         if proc.poll() is None:
@@ -80,6 +87,14 @@ def test_serve_applies_migrations_and_ends_open_streams_itself_when_it_stops(
             proc.wait()
         if proc.stdout is not None:
             proc.stdout.close()
+
+
+def test_freeze_heap_setting(monkeypatch: pytest.MonkeyPatch) -> None:
+    from app.config import Settings
+
+    assert Settings().freeze_heap is True
+    monkeypatch.setenv("SPARC_FREEZE_HEAP", "false")
+    assert Settings().freeze_heap is False
 
 
 def test_access_log_setting(monkeypatch: pytest.MonkeyPatch) -> None:
