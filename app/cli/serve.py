@@ -40,10 +40,17 @@ def register(cli: typer.Typer) -> None:
             raise fail(f"bad setting {'.'.join(str(x) for x in first['loc'])}: {first['msg']}") from None
         try:
             db = open_database(settings.database_url)
+            # Held until the process ends: a second server without leases on this SQLite file
+            # refuses to start (app/store/between.py), before it migrates anything.
+            claim = db.claim_serving(shared=settings.lease_s is not None)
             db.check_compatible()
             db.upgrade()
             db.dispose()
         except StoreError as exc:
             raise fail(str(exc)) from None
         print(f"SPARC Studio on http://{settings.host}:{settings.port}  (database {settings.database_url})")
-        Server(uvicorn_config(settings, log_level="info"), freeze_heap=settings.freeze_heap).run()
+        try:
+            Server(uvicorn_config(settings, log_level="info"), freeze_heap=settings.freeze_heap).run()
+        finally:
+            if claim is not None:
+                claim.release()

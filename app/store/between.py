@@ -8,6 +8,12 @@ each writer holds an exclusive ``flock`` on a file beside the database for the w
 transaction, so the next one is woken by the kernel the moment the lock is let go, and SQLite's
 own lock is always free when ``BEGIN IMMEDIATE`` asks for it.
 
+:class:`ServingClaim` is the other thing several processes on one file agree on: which server
+processes serve it. A server without leases holds an exclusive ``flock`` on a second file beside
+the database for as long as it runs, servers with leases a shared one; so a second server without
+leases on a file another serves (or one with leases beside one without) refuses to start and says
+why, instead of both running the same sessions' countdowns.
+
 It only orders the writers; SQLite's lock stays what keeps the file consistent (a writer that does
 not take turns, such as a CLI command, still waits in the busy handler and is still correct). Each
 transaction still commits with ``synchronous=FULL`` before its decisions are acknowledged. The
@@ -25,6 +31,8 @@ import logging
 import os
 import threading
 from types import TracebackType
+
+from app.store.errors import StoreError
 
 try:
     import fcntl
@@ -87,5 +95,60 @@ class TurnLock:
         """Close the file (a later transaction opens it again)."""
         with self._open:
             fd, self._fd = self._fd, None
+        if fd is not None:
+            os.close(fd)
+
+
+def serving_file(database_file: str) -> str:
+    """The file beside ``database_file`` whose ``flock`` says which servers serve it."""
+    return f"{database_file}-servers.lock"
+
+
+class ServingClaim:
+    """This process's claim to serve one SQLite file: exclusive without leases, shared with them.
+
+    Held from :meth:`take` until the process ends (or :meth:`release`); the kernel lets go of it
+    when the process dies, SIGKILL included, so a killed server never blocks the next start.
+    """
+
+    def __init__(self, database_file: str) -> None:
+        self.database_file = database_file
+        self.path = serving_file(database_file)
+        self._fd: int | None = None
+
+    def take(self, *, shared: bool) -> None:
+        """Claim the file, or raise :class:`StoreError` saying who holds it and what to do."""
+        if fcntl is None or self._fd is not None:
+            return
+        try:
+            fd = os.open(self.path, os.O_RDWR | os.O_CREAT | os.O_CLOEXEC, 0o644)
+        except OSError as exc:
+            log.warning("cannot open %s (%s): a second server on this file is not detected", self.path, exc)
+            return
+        try:
+            fcntl.flock(fd, (fcntl.LOCK_SH if shared else fcntl.LOCK_EX) | fcntl.LOCK_NB)
+        except BlockingIOError:
+            os.close(fd)
+            if shared:
+                raise StoreError(
+                    f"another server serves {self.database_file} without leases; stop it, or start "
+                    "every server on this file with SPARC_LEASE_S set (docs/scaling.md)"
+                ) from None
+            raise StoreError(
+                f"another server already serves {self.database_file}; two servers on one SQLite "
+                "file would both run its sessions' countdowns. Stop the other one, use another "
+                "database file, or start every server with SPARC_LEASE_S set to share it "
+                "(docs/scaling.md)"
+            ) from None
+        self._fd = fd
+
+    @property
+    def held(self) -> bool:
+        """True while this process holds the claim."""
+        return self._fd is not None
+
+    def release(self) -> None:
+        """Let go of the claim (the process's end does it too)."""
+        fd, self._fd = self._fd, None
         if fd is not None:
             os.close(fd)

@@ -28,7 +28,7 @@ from alembic.script import ScriptDirectory
 from sqlalchemy import create_engine, event, exc, inspect
 from sqlalchemy.engine import URL, Connection, Engine, make_url
 
-from app.store.between import TurnLock, turn_file
+from app.store.between import ServingClaim, TurnLock, turn_file
 from app.store.errors import IncompatibleDatabase, StorageUnavailable, StoreError
 from app.store.files import DatabaseFiles
 
@@ -164,6 +164,16 @@ class Database:
         """The lock by which writers of several processes take turns on this SQLite file
         (``app/store/between.py``); ``None`` for another database, whose own locks queue them."""
         return None if self.files is None or not TurnLock.available else TurnLock(turn_file(self.files.path))
+
+    def claim_serving(self, *, shared: bool) -> ServingClaim | None:
+        """Claim this SQLite file for a server process (``app/store/between.py``): exclusive
+        without leases, ``shared`` with them; raises :class:`StoreError` when another server's
+        claim forbids it. ``None`` for another database (leases alone share it)."""
+        if self.files is None:
+            return None
+        claim = ServingClaim(self.files.path)
+        claim.take(shared=shared)
+        return claim
 
     @property
     def is_sqlite(self) -> bool:

@@ -50,15 +50,7 @@ def test_serve_applies_migrations_and_ends_open_streams_itself_when_it_stops(
     )
     try:
         url = f"http://127.0.0.1:{port}"
-        deadline = time.monotonic() + 30
-        while True:
-            try:
-                httpx.get(f"{url}/api/sessions", timeout=1)
-                break
-            except httpx.HTTPError:
-                if time.monotonic() > deadline or proc.poll() is not None:
-                    raise AssertionError("sparc serve did not start") from None
-                time.sleep(0.2)
+        wait_up(url, proc)
         sid = httpx.post(f"{url}/api/sessions", json={"learner": "random"}, headers=auth).json()["id"]
         with (
             httpx.Client(timeout=None, headers=auth) as http,
@@ -103,3 +95,63 @@ def test_access_log_setting(monkeypatch: pytest.MonkeyPatch) -> None:
     assert Settings().access_log is False
     monkeypatch.setenv("SPARC_ACCESS_LOG", "1")
     assert Settings().access_log is True
+
+
+def serve_process(env: dict[str, str]) -> subprocess.Popen[bytes]:
+    return subprocess.Popen(
+        [sys.executable, "-c", "from app.cli import entry; entry()", "serve"],
+        env=env,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+    )
+
+
+def wait_up(url: str, proc: subprocess.Popen[bytes]) -> None:
+    """Return once ``sparc serve`` at ``url`` answers; fail if it exits or takes a minute."""
+    deadline = time.monotonic() + 60
+    while True:
+        try:
+            httpx.get(f"{url}/api/sessions", timeout=1)
+            return
+        except httpx.HTTPError:
+            if time.monotonic() > deadline or proc.poll() is not None:
+                raise AssertionError("sparc serve did not start") from None
+            time.sleep(0.2)
+
+
+def test_a_second_server_on_one_sqlite_file_without_leases_refuses_to_start(tmp_path: Path) -> None:
+    db = tmp_path / "serve.db"
+    env = {**os.environ, "SPARC_DATABASE_URL": f"sqlite:///{db}", "SPARC_FREEZE_HEAP": "false"}
+    port = free_port()
+    first = serve_process({**env, "SPARC_PORT": str(port)})
+    try:
+        wait_up(f"http://127.0.0.1:{port}", first)
+        second = subprocess.run(
+            [sys.executable, "-c", "from app.cli import entry; entry()", "serve"],
+            env={**env, "SPARC_PORT": str(free_port())},
+            capture_output=True,
+            text=True,
+            timeout=60,
+        )
+        assert second.returncode == 2, second
+        assert "another server already serves" in second.stderr + second.stdout
+        assert "Traceback" not in second.stderr
+        # A server with leases beside one without is refused too.
+        leased = subprocess.run(
+            [sys.executable, "-c", "from app.cli import entry; entry()", "serve"],
+            env={**env, "SPARC_PORT": str(free_port()), "SPARC_LEASE_S": "5"},
+            capture_output=True,
+            text=True,
+            timeout=60,
+        )
+        assert leased.returncode == 2 and "without leases" in leased.stderr + leased.stdout, leased
+        # A killed server leaves no claim behind: the next one starts.
+        first.kill()
+        first.wait(timeout=10)
+        port = free_port()
+        first = serve_process({**env, "SPARC_PORT": str(port)})
+        wait_up(f"http://127.0.0.1:{port}", first)
+    finally:
+        if first.poll() is None:
+            first.kill()
+        first.wait(timeout=10)

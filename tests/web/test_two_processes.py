@@ -18,7 +18,7 @@ import pytest
 from app.config import Settings
 from app.store import Store, open_database
 from tests.web.conftest import add_user, bearer
-from tests.web.test_serve import free_port
+from tests.web.test_serve import free_port, wait_up
 
 LEASE_S = 2.0
 ACTIONS = ("encouragement", "waving", "proposition")
@@ -44,15 +44,7 @@ def server(database_url: str, name: str) -> Iterator[tuple[str, subprocess.Popen
     )
     url = f"http://127.0.0.1:{port}"
     try:
-        deadline = time.monotonic() + 60
-        while True:
-            try:
-                httpx.get(f"{url}/api/sessions", timeout=1)
-                break
-            except httpx.HTTPError:
-                if time.monotonic() > deadline or proc.poll() is not None:
-                    raise AssertionError(f"server {name} did not start") from None
-                time.sleep(0.2)
+        wait_up(url, proc)
         yield url, proc
     finally:
         if proc.poll() is None:
