@@ -18,5 +18,5 @@ def pytest_configure(config: pytest.Config) -> None:
 
 
 def required(name: str) -> bool:
-    """True when CI demands an optional dependency (REQUIRE_BROWSER=1, REQUIRE_POSTGRES=1)."""
+    """True when CI demands an optional dependency (REQUIRE_BROWSER, REQUIRE_POSTGRES, REQUIRE_CADDY=1)."""
     return os.environ.get(f"REQUIRE_{name.upper()}", "") not in ("", "0", "false")
