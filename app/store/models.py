@@ -306,6 +306,8 @@ class ParticipantModel(Base):
     """Enrolled with a one-time link (an account made for them) rather than an existing account."""
     condition_order: Mapped[list[str]] = mapped_column(JSON())
     enrolled_at: Mapped[datetime] = mapped_column(UTCDateTime())
+    withdrawn_at: Mapped[datetime | None] = mapped_column(UTCDateTime())
+    """When the researcher withdrew the participant (their data is kept, left out of the results)."""
 
 
 class StudySessionModel(Base):
@@ -352,6 +354,8 @@ class QuestionnaireModel(Base):
     effort: Mapped[int] = mapped_column(SmallInteger())
     frustration: Mapped[int] = mapped_column(SmallInteger())
     submitted_at: Mapped[datetime] = mapped_column(UTCDateTime())
+    set_at: Mapped[dict[str, str] | None] = mapped_column(JSON())
+    """When the participant set each scale (scale → ISO time; null: not known)."""
 
 
 class SessionLeaseModel(Base):

@@ -13,7 +13,7 @@ from dataclasses import dataclass
 from datetime import datetime
 from typing import Any, cast
 
-from sqlalchemy import Table, func, insert, select
+from sqlalchemy import Table, func, insert, select, update
 from sqlalchemy.engine import Connection, RowMapping
 from sqlalchemy.exc import IntegrityError
 
@@ -62,6 +62,8 @@ class Participant:
     by_link: bool
     order: tuple[str, ...]
     enrolled_at: datetime
+    withdrawn_at: datetime | None = None
+    """When the researcher withdrew them (``None``: they take part)."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -80,6 +82,8 @@ class Questionnaire:
     session_id: str
     scales: dict[str, int]
     submitted_at: datetime
+    set_at: dict[str, str] | None = None
+    """When the participant set each scale (scale → ISO time); ``None`` for answers stored without."""
 
 
 def _study(r: RowMapping) -> StudyRecord:
@@ -95,6 +99,7 @@ def _participant(r: RowMapping) -> Participant:
         bool(r["by_link"]),
         tuple(r["condition_order"]),
         r["enrolled_at"],
+        r.get("withdrawn_at"),
     )
 
 
@@ -103,7 +108,8 @@ def _session(r: RowMapping) -> StudySession:
 
 
 def _questionnaire(r: RowMapping) -> Questionnaire:
-    return Questionnaire(r["session_id"], {s: int(r[s]) for s in TLX_SCALES}, r["submitted_at"])
+    scales = {s: int(r[s]) for s in TLX_SCALES}
+    return Questionnaire(r["session_id"], scales, r["submitted_at"], r.get("set_at"))
 
 
 @dataclass(frozen=True, slots=True)
@@ -284,9 +290,11 @@ class Studies:
 
         return self._writer.run(write, "storing a study session")
 
-    def add_questionnaire(self, session_id: str, scales: dict[str, int]) -> Questionnaire:
+    def add_questionnaire(
+        self, session_id: str, scales: dict[str, int], set_at: dict[str, str] | None = None
+    ) -> Questionnaire:
         """Keep a session's questionnaire; :class:`StudyConflict` if it was answered already."""
-        answer = Questionnaire(session_id, {s: int(scales[s]) for s in TLX_SCALES}, utcnow())
+        answer = Questionnaire(session_id, {s: int(scales[s]) for s in TLX_SCALES}, utcnow(), set_at)
 
         def write(conn: Connection) -> Questionnaire:
             given = select(QUESTIONNAIRES.c.session_id).where(QUESTIONNAIRES.c.session_id == session_id)
@@ -294,9 +302,26 @@ class Studies:
                 raise StudyConflict("the questionnaire of this session was answered already")
             conn.execute(
                 insert(QUESTIONNAIRES).values(
-                    session_id=session_id, submitted_at=answer.submitted_at, **answer.scales
+                    session_id=session_id, submitted_at=answer.submitted_at, set_at=set_at, **answer.scales
                 )
             )
             return answer
 
         return self._writer.run(write, "storing a questionnaire")
+
+    def withdraw(self, study_id: str, code: str) -> Participant:
+        """Mark the participant withdrawn (now); their sessions and answers stay as they are."""
+        self.participant(study_id, code)  # StudyNotFound first
+        where = (PARTICIPANTS.c.study_id == study_id, PARTICIPANTS.c.code == code)
+
+        def write(conn: Connection) -> None:
+            done = conn.execute(
+                update(PARTICIPANTS)
+                .where(*where, PARTICIPANTS.c.withdrawn_at.is_(None))
+                .values(withdrawn_at=utcnow())
+            )
+            if done.rowcount == 0:
+                raise StudyConflict(f"participant {code} was withdrawn already")
+
+        self._writer.run(write, "withdrawing a participant")
+        return self.participant(study_id, code)

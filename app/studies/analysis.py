@@ -59,6 +59,10 @@ class ResultRow:
     tlx: float | None = None
     """Raw NASA-TLX (``None`` until the questionnaire is answered)."""
     tlx_scales: dict[str, float] = field(default_factory=dict)
+    session_id: str | None = None
+    """The session the row is made from (``None``: a simulated participant's)."""
+    tlx_set_at: dict[str, str] | None = None
+    """When the participant set each TLX scale (ISO times; ``None``: not answered, or not known)."""
 
     def as_dict(self) -> dict[str, Any]:
         """The row as plain values, the TLX subscales as ``tlx_<scale>`` columns."""

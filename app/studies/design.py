@@ -7,6 +7,7 @@ the study (``sparc study simulate``) and creates it (``sparc study create``)::
     protocol = "You will supervise a robot playing a sorting game with a child..."
     participants = 12
     practice_steps = 20          # optional practice session before the first condition
+    debrief = false              # optional: after the last questionnaire, the participant learns more
 
     [[conditions]]
     name = "sparc"
@@ -87,6 +88,9 @@ class StudyDesign:
     participants: int
     protocol: str = ""
     practice_steps: int = 0
+    debrief: bool = False
+    """After their last questionnaire, the participant is told which condition each session was and
+    may open their sessions' reviews (the expert's choices); ``False``: they never learn either."""
 
     def orders(self) -> list[tuple[str, ...]]:
         """The balanced Latin square's rows, as condition names."""
@@ -145,7 +149,7 @@ def load(path: str | Path) -> StudyDesign:
 
 def from_dict(data: dict[str, Any]) -> StudyDesign:
     """A study design from plain values (a TOML file, or the API's body)."""
-    _only(data, {"name", "protocol", "participants", "practice_steps", "conditions"}, "the study")
+    _only(data, {"name", "protocol", "participants", "practice_steps", "debrief", "conditions"}, "the study")
     name = _text(data.get("name"), "the study's name")
     raw = data.get("conditions")
     if not isinstance(raw, list) or not raw:
@@ -161,7 +165,10 @@ def from_dict(data: dict[str, Any]) -> StudyDesign:
         raise StudyError(f"protocol must be a text of at most {MAX_PROTOCOL:,} characters")
     participants = _int(data.get("participants", 12), "participants", 1, MAX_PARTICIPANTS)
     practice = _int(data.get("practice_steps", 0), "practice_steps", 0, MAX_PRACTICE_STEPS)
-    return StudyDesign(name, conditions, participants, protocol, practice)
+    debrief = data.get("debrief", False)
+    if not isinstance(debrief, bool):
+        raise StudyError(f"debrief must be true or false, got {debrief!r}")
+    return StudyDesign(name, conditions, participants, protocol, practice, debrief)
 
 
 def spec_of(condition: ConditionDesign, name: str) -> SessionSpec:

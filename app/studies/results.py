@@ -51,6 +51,8 @@ def result_row(
     *,
     time_to_finish_s: float | None,
     scales: dict[str, int] | None = None,
+    session_id: str | None = None,
+    set_at: dict[str, str] | None = None,
 ) -> ResultRow:
     """The row of one participant in one condition, from the session's settings and log."""
     steps = len(records)
@@ -74,6 +76,8 @@ def result_row(
         time_to_finish_s=time_to_finish_s,
         tlx=None if scales is None else raw_tlx({k: float(v) for k, v in scales.items()}),
         tlx_scales={k: float(v) for k, v in (scales or {}).items()},
+        session_id=session_id,
+        tlx_set_at=set_at,
     )
 
 
@@ -135,14 +139,24 @@ def _finite(value: Any) -> Any:
     return value
 
 
+def admitted(record: StepRecord) -> bool:
+    """Whether a stored step counts in the results: the one place a step is admitted.
+
+    Today every step of a condition's session counts."""
+    return True
+
+
 def study_results(store: Store, study_id: str) -> StudyResults:
-    """The results of a stored study, from its participants' sessions and questionnaires."""
+    """The results of a stored study, from its participants' sessions and questionnaires (a
+    withdrawn participant's left out; their data stays stored)."""
     study = store.studies.study(study_id)
     design = from_dict(study.design)
     answers = store.studies.questionnaires(study_id)
+    participants = store.studies.participants(study_id)
+    withdrawn = {p.code for p in participants if p.withdrawn_at is not None}
     rows = []
     for tie in store.studies.sessions(study_id):
-        if tie.position == 0:  # the practice is not a condition
+        if tie.position == 0 or tie.code in withdrawn:  # the practice is not a condition
             continue
         info = store.get_session(tie.session_id)
         if info.status is not Status.ENDED:  # a session under way is not a result yet
@@ -150,7 +164,7 @@ def study_results(store: Store, study_id: str) -> StudyResults:
         ended = info.ended_at
         elapsed = None if ended is None else (ended - info.created_at).total_seconds()
         answer = answers.get(tie.session_id)
-        records = store.steps(tie.session_id)
+        records = [r for r in store.steps(tie.session_id) if admitted(r)]
         scales = None if answer is None else answer.scales
         rows.append(
             result_row(
@@ -161,9 +175,11 @@ def study_results(store: Store, study_id: str) -> StudyResults:
                 records,
                 time_to_finish_s=elapsed,
                 scales=scales,
+                session_id=tie.session_id,
+                set_at=None if answer is None else answer.set_at,
             )
         )
-    orders = {p.code: p.order for p in store.studies.participants(study_id)}
+    orders = {p.code: p.order for p in participants if p.code not in withdrawn}
     return StudyResults(design, sorted(rows, key=lambda r: (r.participant, r.position)), orders)
 
 
@@ -183,6 +199,11 @@ COLUMNS: tuple[ResultColumn, ...] = (
     ResultColumn("participant", "string", "the participant's code (P01, P02, …)"),
     ResultColumn("condition", "string", "the condition (a session template of the study)"),
     ResultColumn("position", "integer", "where the condition came in the participant's order (1: first)"),
+    ResultColumn(
+        "session_id",
+        "string",
+        "the session the row is made from: the step export's session_id (empty: simulated)",
+    ),
     ResultColumn("order", "string", "the participant's order of conditions, as assigned (names joined by >)"),
     ResultColumn("steps", "integer", "steps run", "steps"),
     ResultColumn("interventions", "integer", "steps where the supervisor's action ran instead of a proposal"),

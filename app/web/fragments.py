@@ -194,9 +194,11 @@ class LivePage(View):
     outcome: LastStep
     recent: RecentSteps
     history: ChartHistory
+    blind: bool = False
+    """The supervisor is a study's participant: the page names no learner (the blind)."""
 
     @classmethod
-    def of(cls, snap: Snapshot) -> LivePage:
+    def of(cls, snap: Snapshot, *, blind: bool = False) -> LivePage:
         info = snap.session
         last = snap.history[-1] if snap.history else None
         state = snap.proposal.state if snap.proposal else (last.state_after if last else None)
@@ -207,6 +209,7 @@ class LivePage(View):
             LastStep.of(last, info),
             RecentSteps(tuple(RecentStep.of(s, info) for s in reversed(snap.history[-RECENT_STEPS:]))),
             ChartHistory(snap.server_time.isoformat(), tuple(chart_point(s) for s in snap.history)),
+            blind,
         )
 
     def fragments(self) -> list[Fragment]:

@@ -31,10 +31,12 @@ from app.live.errors import Conflict, InvalidRequest, LimitReached, TooLate
 from app.live.service import LiveService
 from app.sessions.export import export_bytes
 from app.store import SessionNotFound, StoreError
+from app.store.studies import StudyConflict
 from app.web.api.decisions import run_decision
 from app.web.auth import Principal, UserDep, allow, page_user
+from app.web.blind import SIGHTED
 from app.web.coaching_views import coach_default
-from app.web.deps import LiveDep, SettingsDep, StoreDep, TemplatesDep
+from app.web.deps import LiveDep, SettingsDep, StoreDep, StudiesDep, TemplatesDep
 from app.web.fragments import LivePage
 from app.web.login import form_fields
 from app.web.messages import control_refused, export_filename, form_problems, refusal, spec_problems
@@ -188,19 +190,28 @@ def answer(
 
 @router.get("/", response_class=HTMLResponse)
 def home(
-    request: Request, user: UserDep, live: LiveDep, settings: SettingsDep, templates: TemplatesDep
+    request: Request,
+    user: UserDep,
+    live: LiveDep,
+    settings: SettingsDep,
+    studies: StudiesDep,
+    templates: TemplatesDep,
 ) -> Response:
+    if studies.blind(user.user.username) is not None:  # a participant: their study, nothing else
+        found = studies.participant_of(user.user.username)
+        if found is not None:
+            return RedirectResponse(f"/studies/{found.study_id}/participate", status.HTTP_303_SEE_OTHER)
     return show(request, templates, HomePage.of(live, settings.countdown_s, user))
 
 
-@router.get("/partials/sessions", response_class=HTMLResponse)
+@router.get("/partials/sessions", response_class=HTMLResponse, dependencies=[SIGHTED])
 def sessions_table(
     request: Request, user: UserDep, live: LiveDep, settings: SettingsDep, templates: TemplatesDep
 ) -> Response:
     return show(request, templates, SessionsTable(newest_sessions(live, user)))
 
 
-@router.post("/sessions", response_class=HTMLResponse)
+@router.post("/sessions", response_class=HTMLResponse, dependencies=[SIGHTED])
 async def create(
     request: Request, user: UserDep, live: LiveDep, settings: SettingsDep, templates: TemplatesDep
 ) -> Response:
@@ -219,16 +230,26 @@ async def create(
 
 
 @router.get("/sessions/{session_id}", response_class=HTMLResponse)
-def session_page(request: Request, session_id: str, live: LiveDep, templates: TemplatesDep) -> Response:
+def session_page(
+    request: Request,
+    session_id: str,
+    user: UserDep,
+    live: LiveDep,
+    studies: StudiesDep,
+    templates: TemplatesDep,
+) -> Response:
     try:
+        blind = studies.blind(user.user.username, session_id) is not None
         if live.get(session_id).status is Status.ENDED:
+            if blind:  # a participant's ended study session: what comes next, not its review
+                return RedirectResponse(f"/sessions/{session_id}/next", status.HTTP_303_SEE_OTHER)
             return show(request, templates, ReviewPage.of(live, session_id))
-        return show(request, templates, LivePage.of(live.snapshot(session_id)))
+        return show(request, templates, LivePage.of(live.snapshot(session_id), blind=blind))
     except SessionNotFound as exc:
         return not_found(request, templates, exc)
 
 
-@router.get("/sessions/{session_id}/review", response_class=HTMLResponse)
+@router.get("/sessions/{session_id}/review", response_class=HTMLResponse, dependencies=[SIGHTED])
 def review_page(request: Request, session_id: str, live: LiveDep, templates: TemplatesDep) -> Response:
     try:
         page = ReviewPage.of(live, session_id)
@@ -237,7 +258,7 @@ def review_page(request: Request, session_id: str, live: LiveDep, templates: Tem
     return show(request, templates, page)
 
 
-@router.get("/sessions/{session_id}/export")
+@router.get("/sessions/{session_id}/export", dependencies=[SIGHTED])
 def export(
     request: Request,
     session_id: str,
@@ -306,6 +327,7 @@ def control(
     request: Request,
     session_id: str,
     live: LiveDep,
+    studies: StudiesDep,
     templates: TemplatesDep,
     verb: Annotated[str, Form(max_length=20)] = "",
 ) -> Response:
@@ -315,7 +337,11 @@ def control(
         text = f"Unknown control “{verb}”: expected pause, resume or end."
         return answer(request, templates, session_id, text, 422)
     try:
+        if verb == "end":
+            studies.may_end(session_id)
         actions[verb](session_id)
+    except StudyConflict as exc:
+        return answer(request, templates, session_id, f"Not ended: {exc}.", status.HTTP_409_CONFLICT)
     except SessionNotFound as exc:
         return not_found(request, templates, exc)
     except Conflict:

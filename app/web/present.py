@@ -209,7 +209,9 @@ class Recent:
 def recent(step: StepRecord, info: SessionInfo) -> Recent:
     """A step as a line of the recent-steps list."""
     ran = step.executed_action.label
-    actions = f"{step.proposed_action.label} → {ran}" if step.intervened else ran
+    # A chosen step (Wizard-of-Oz) showed no proposal: the learner's, kept in the log, stays hidden.
+    shown_proposal = step.intervened and step.decision is not DecisionKind.CHOSEN
+    actions = f"{step.proposed_action.label} → {ran}" if shown_proposal else ran
     bad = why(step, info) is not None
     kind = step.decision.value.replace("_", " ")
     return Recent(step.step, kind, actions, step.intervened, bad, step.excluded)
@@ -217,6 +219,7 @@ def recent(step: StepRecord, info: SessionInfo) -> Recent:
 
 def chart_point(step: StepRecord) -> dict[str, object]:
     """What the charts draw of a step (the page's JavaScript gets these, not HTML)."""
+    chosen = step.decision is DecisionKind.CHOSEN
     return {
         "step": step.step,
         "state": dict(zip(STATE_NAMES, step.state, strict=True)),
@@ -225,7 +228,11 @@ def chart_point(step: StepRecord) -> dict[str, object]:
         "decision": step.decision.value,
         "intervened": step.intervened,
         "interventions": step.interventions,
-        "proposed_counts": dict(zip(ACTION_NAMES, step.proposed_counts, strict=True)),
+        # Nothing was proposed to the operator of a chosen step (Wizard-of-Oz): the hidden
+        # learner's proposals are in the log, not on the page.
+        "proposed_counts": dict(
+            zip(ACTION_NAMES, (0,) * len(ACTION_NAMES) if chosen else step.proposed_counts, strict=True)
+        ),
     }
 
 

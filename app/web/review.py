@@ -24,6 +24,7 @@ from app.domain import Permission, Status
 from app.sessions.coaching import SessionReview, review_session
 from app.store import Store
 from app.web.auth import allow, page_user
+from app.web.blind import SIGHTED
 from app.web.deps import StoreDep, TemplatesDep
 from app.web.review_views import ERROR_WORDS, map_alt, milliseconds, percent, replay_step
 
@@ -97,7 +98,7 @@ def reviews_of(request: Request) -> ReviewCache:
 ReviewsDep = Annotated[ReviewCache, Depends(reviews_of)]
 
 
-@router.get("/sessions/{session_id}/scorecard", response_class=HTMLResponse)
+@router.get("/sessions/{session_id}/scorecard", response_class=HTMLResponse, dependencies=[SIGHTED])
 async def scorecard_part(
     request: Request, session_id: SessionId, store: StoreDep, reviews: ReviewsDep, templates: TemplatesDep
 ) -> Response:
@@ -114,14 +115,14 @@ async def scorecard_part(
     return templates.TemplateResponse(request, "_scorecard.html", ctx)
 
 
-@router.get("/sessions/{session_id}/map.png")
+@router.get("/sessions/{session_id}/map.png", dependencies=[SIGHTED])
 async def map_png(session_id: SessionId, store: StoreDep, reviews: ReviewsDep) -> Response:
     """What the trainee taught the robot: the learner's final policy, thresholds, wrong decisions."""
     png = await run_in_threadpool(reviews.policy_map, store, session_id)
     return Response(png, media_type="image/png", headers={"Cache-Control": "private, max-age=60"})
 
 
-@router.get("/sessions/{session_id}/replay", response_class=HTMLResponse)
+@router.get("/sessions/{session_id}/replay", response_class=HTMLResponse, dependencies=[SIGHTED])
 async def replay_part(
     request: Request,
     session_id: SessionId,

@@ -11,6 +11,7 @@ from __future__ import annotations
 import contextlib
 import math
 from dataclasses import dataclass
+from datetime import UTC, datetime
 from typing import Any, ClassVar
 from urllib.parse import quote
 
@@ -71,6 +72,8 @@ class ParticipantPage(View):
     """The session the questionnaire is about."""
     error: str
     """Why the last answer was refused ("" when it was not)."""
+    debrief: tuple[tuple[int, str, str], ...] = ()
+    """After the last questionnaire of a study that debriefs: (position, condition, session id)."""
     scales: tuple[tuple[str, str, str], ...] = SCALES
     tlx_min: int = TLX_MIN
     """A scale's lowest answer (the form's range is the vocabulary's)."""
@@ -94,6 +97,20 @@ class StudyResultsPage(View):
     columns: list[str]
     rows: list[list[str]]
     measures: tuple[tuple[str, str], ...] = tuple(MEASURES.items())
+
+
+def set_time(text: str) -> str | None:
+    """When the form says a scale was set (an ISO 8601 time from the browser), as UTC ISO; ``None``
+    when it was not set (empty) or the time is not one."""
+    if not text or len(text) > 40:
+        return None
+    try:
+        when = datetime.fromisoformat(text)
+    except ValueError:
+        return None
+    if when.tzinfo is None:
+        return None
+    return when.astimezone(UTC).isoformat()
 
 
 def _see(url: str) -> RedirectResponse:
@@ -149,8 +166,12 @@ def participate(
     if condition is not None:
         steps = design.practice_steps if now.position == 0 else design.condition(condition).steps
     session_id = None if now.session is None else now.session.session_id
+    told: tuple[tuple[int, str, str], ...] = ()
+    if now.stage == "finished" and design.debrief:
+        ties = studies.store.studies.sessions(study_id, code)
+        told = tuple((t.position, t.condition, t.session_id) for t in ties if t.position > 0)
     page = ParticipantPage(
-        study, code, now.stage, now.position, now.total, steps, started, session_id, error[:200]
+        study, code, now.stage, now.position, now.total, steps, started, session_id, error[:200], told
     )
     return show(request, templates, page)
 
@@ -172,6 +193,15 @@ async def answer(request: Request, study_id: str, user: UserDep, studies: Studie
     """The NASA-TLX form: six whole numbers 0–100 (read as the API's ``QuestionnaireIn``); then
     the next step of the path."""
     form = await form_fields(request)
+    set_at = {
+        name: when for name in TLX_SCALES if (when := set_time(form.get(f"set_{name}", ""))) is not None
+    }
+    unset = [QUESTIONS[name][0] for name in TLX_SCALES if name not in set_at]
+    if unset:
+        problem = quote(
+            f"Set every scale yourself: {', '.join(unset)} {'is' if len(unset) == 1 else 'are'} not set yet"
+        )
+        return _see(f"/studies/{study_id}/participate?error={problem}")
     try:
         answers = QuestionnaireIn.model_validate_strings({name: form.get(name, "") for name in TLX_SCALES})
     except ValidationError as exc:
@@ -188,7 +218,7 @@ async def answer(request: Request, study_id: str, user: UserDep, studies: Studie
         raise HTTPException(status.HTTP_404_NOT_FOUND, "that session is not one of yours in this study")
     # Answered already (a second click): carry on.
     with study_errors(), contextlib.suppress(StudyConflict):
-        studies.answer(tie.session_id, scales)
+        studies.answer(tie.session_id, scales, set_at)
     return _see(f"/studies/{study_id}/participate")
 
 

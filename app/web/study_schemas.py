@@ -12,7 +12,7 @@ from typing import TYPE_CHECKING, Annotated, Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, Strict, create_model
 
-from app.domain import TLX_SCALES, WHOLE, Name, ProfileName, TlxScale
+from app.domain import TLX_SCALES, WHOLE, Flag, Name, ProfileName, TlxScale
 from app.studies.design import (
     MAX_CONDITIONS,
     MAX_PARTICIPANTS,
@@ -73,6 +73,11 @@ class StudyCreate(BaseModel):
     practice_steps: Annotated[int, Strict(), Field(ge=0, le=MAX_PRACTICE_STEPS), WHOLE] = Field(
         0, description="steps of the practice session before the first condition"
     )
+    debrief: Flag = Field(
+        False,
+        description="after the last questionnaire, show the participant which condition each session was "
+        "and let them open their sessions' reviews (false: they never see either)",
+    )
     conditions: list[ConditionIn] = Field(
         min_length=1, max_length=MAX_CONDITIONS, description="their names differ from each other"
     )
@@ -92,6 +97,25 @@ class StudyOut(BaseModel):
     orders: list[list[str]] = Field(description="the balanced Latin square's rows: participant k takes row k")
     created_by: str | None
     created_at: datetime
+
+
+class StudyListed(BaseModel):
+    """A study in the list (``GET /api/studies``)."""
+
+    id: str
+    name: str
+    conditions: list[str]
+    enrolled: int = Field(description="participants enrolled so far")
+    participants: int = Field(description="participants the study plans")
+    created_by: str | None
+    created_at: datetime
+
+
+class LinkOut(BaseModel):
+    """A participant's new one-time link (the old one no longer works)."""
+
+    participant: str
+    link: str
 
 
 class EnrolIn(BaseModel):
@@ -123,11 +147,20 @@ class ParticipantProgressOut(BaseModel):
     """Where a participant is in a study (``GET /api/studies/{id}/participants/{code}``)."""
 
     participant: str
-    stage: str = Field(description="start, session, questionnaire or finished")
+    stage: str = Field(description="start, session, questionnaire, finished or withdrawn")
     position: int
     total: int
     condition: str | None
     session_id: str | None
+
+
+class ParticipantOut(ParticipantProgressOut):
+    """A participant on the researcher's board (``GET /api/studies/{id}/participants``)."""
+
+    username: str
+    by_link: bool = Field(description="enrolled with a one-time link (an account made for them)")
+    last_seen: datetime = Field(description="the newest of: enrolled, a session, a proposal, an answer")
+    withdrawn_at: datetime | None
 
 
 class QuestionnaireAnswers(BaseModel):
@@ -157,3 +190,6 @@ class QuestionnaireOut(BaseModel):
     scales: dict[str, int]
     tlx: float = Field(description="raw TLX: the mean of the six subscales")
     submitted_at: datetime
+    set_at: dict[str, datetime] | None = Field(
+        description="when the participant set each scale (the form's; an API answer sets all as it is sent)"
+    )

@@ -54,12 +54,18 @@ def decide_by_keys(page: Page, key: str) -> None:
 
 
 def answer_tlx(page: Page, values: dict[str, str]) -> None:
+    """Set the given scales, be told the others are not set, then set them (to 50) too."""
     expect(page.locator("#tlx-title")).to_be_visible()
     assert serious_violations(page) == []
     for scale in ("mental", "physical", "temporal", "performance", "effort", "frustration"):
         expect(page.get_by_label(re.compile(scale.capitalize()))).to_have_value("50")
     for scale, value in values.items():
         page.locator(f"#tlx-{scale}").fill(value)
+    page.click("#tlx-submit")
+    expect(page.locator("#tlx-problem")).to_contain_text("Physical demand")
+    for scale in ("mental", "physical", "temporal", "performance", "effort", "frustration"):
+        if scale not in values:
+            page.locator(f"#tlx-{scale}").fill("50")
     page.click("#tlx-submit")
 
 

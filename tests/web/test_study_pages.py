@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from urllib.parse import urlparse
+from urllib.parse import unquote, urlparse
 
 from app.config import Settings
 from tests.web.conftest import TestClient, add_user, bearer
@@ -54,3 +54,49 @@ def test_a_plain_session_continues_to_its_review(client: TestClient) -> None:
     client.post(f"/api/sessions/{sid}/end")
     after = client.get(f"/sessions/{sid}/next", follow_redirects=False)
     assert after.status_code == 303 and after.headers["location"] == f"/sessions/{sid}/review"
+
+
+def test_the_tlx_form_refuses_scales_the_participant_did_not_set(
+    client: TestClient, settings: Settings
+) -> None:
+    researcher = bearer(add_user(settings, "res", "researcher"))
+    who = bearer(add_user(settings, "ann", "trainee"))
+    sid = client.post("/api/studies", json=STUDY, headers=researcher).json()["id"]
+    client.post(f"/api/studies/{sid}/participants", json={"username": "ann"}, headers=researcher)
+    session = client.post(f"/api/studies/{sid}/participants/P01/next", headers=who).json()
+    run_session(client, who, session)
+    url = f"/studies/{sid}/participate/questionnaire"
+    form = {"session_id": session["id"], **{k: "50" for k in TLX}}  # six untouched sliders
+    r = client.post(url, data=form, headers=who, follow_redirects=False)
+    problem = unquote(r.headers["location"])
+    assert r.status_code == 303 and "Mental demand, Physical demand" in problem and "are not set" in problem
+    times = {f"set_{k}": f"2026-12-25T03:0{i}:00+00:00" for i, k in enumerate(TLX)}
+    partly = {**form, **times, "set_effort": ""}
+    r = client.post(url, data=partly, headers=who, follow_redirects=False)
+    assert "Set every scale yourself: Effort is not set yet" in unquote(r.headers["location"])
+    assert client.get(f"/api/studies/{sid}/participants/P01", headers=who).json()["stage"] == "questionnaire"
+    r = client.post(
+        url, data={**form, **times, "set_effort": "yesterday"}, headers=who, follow_redirects=False
+    )
+    assert "Effort is not set yet" in unquote(r.headers["location"])
+    r = client.post(url, data={**form, **times}, headers=who, follow_redirects=False)
+    assert r.headers["location"] == f"/studies/{sid}/participate"
+    (row,) = client.get(f"/api/studies/{sid}/results", headers=researcher).json()["rows"]
+    assert row["tlx_mental"] == 50 and row["tlx_set_at"]["mental"] == "2026-12-25T03:00:00+00:00"
+    assert set(row["tlx_set_at"]) == set(TLX)
+
+
+def test_a_study_session_cannot_be_ended_early_from_its_page(client: TestClient, settings: Settings) -> None:
+    researcher = bearer(add_user(settings, "res", "researcher"))
+    who = bearer(add_user(settings, "ben", "trainee"))
+    sid = client.post("/api/studies", json={**STUDY, "practice_steps": 5}, headers=researcher).json()["id"]
+    client.post(f"/api/studies/{sid}/participants", json={"username": "ben"}, headers=researcher)
+    practice = client.post(f"/api/studies/{sid}/participants/P01/next", headers=who).json()
+    r = client.post(f"/sessions/{practice['id']}/control", data={"verb": "end"}, headers=who)
+    assert r.status_code == 409 and "the practice cannot be ended early" in r.text and "5 steps" in r.text
+    assert client.get(f"/api/sessions/{practice['id']}", headers=who).json()["status"] == "running"
+    paused = client.post(f"/sessions/{practice['id']}/control", data={"verb": "pause"}, headers=who)
+    assert paused.status_code in (200, 303)  # a break is fine
+    plain = client.post("/api/sessions", json={}, headers=researcher).json()["id"]
+    ended = client.post(f"/sessions/{plain}/control", data={"verb": "end"}, headers=researcher)
+    assert ended.status_code in (200, 303)  # any other session ends when asked

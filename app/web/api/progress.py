@@ -18,6 +18,7 @@ from app.sessions.progress import progress
 from app.store import Store
 from app.web.api.routing import SUPERVISE, json_response, resource_router
 from app.web.auth import Forbidden, Principal, UserDep
+from app.web.blind import SIGHTED
 from app.web.deps import StoreDep
 
 router = resource_router("coaching")
@@ -59,7 +60,7 @@ def whose(store: Store, principal: Principal, user: str | None) -> str:
     return user
 
 
-@router.get("/progress", response_model=ProgressOut, dependencies=SUPERVISE)
+@router.get("/progress", response_model=ProgressOut, dependencies=[*SUPERVISE, SIGHTED])
 def get_progress(store: StoreDep, principal: UserDep, user: Username = None) -> Response:
     """Agreement with the expert, interventions per 100 steps and median response time, session
     by session (yours; a researcher may ask for anyone's)."""

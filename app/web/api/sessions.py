@@ -16,8 +16,9 @@ from app.domain import Permission
 from app.store import SessionInfo
 from app.web.api.routing import SUPERVISE, json_response, resource_router
 from app.web.auth import UserDep
+from app.web.blind import SIGHTED
 from app.web.coaching_views import coach_default
-from app.web.deps import LiveDep, SettingsDep
+from app.web.deps import LiveDep, SettingsDep, StudiesDep
 from app.web.schemas import SessionCreate, SessionOut
 
 PAGE_MAX = 500
@@ -32,7 +33,10 @@ def session_response(info: SessionInfo, status_code: int = 200) -> Response:
 
 
 @router.post(
-    "/sessions", status_code=status.HTTP_201_CREATED, response_model=SessionOut, dependencies=SUPERVISE
+    "/sessions",
+    status_code=status.HTTP_201_CREATED,
+    response_model=SessionOut,
+    dependencies=[*SUPERVISE, SIGHTED],
 )
 def create_session(body: SessionCreate, user: UserDep, live: LiveDep, settings: SettingsDep) -> Response:
     """Create a session (yours) and make its first proposal (its countdown starts now)."""
@@ -78,6 +82,7 @@ def resume_session(session_id: str, live: LiveDep) -> Response:
 
 
 @router.post("/sessions/{session_id}/end", response_model=SessionOut, dependencies=SUPERVISE)
-def end_session(session_id: str, live: LiveDep) -> Response:
-    """End the session for good."""
+def end_session(session_id: str, live: LiveDep, studies: StudiesDep) -> Response:
+    """End the session for good (409 for a study session before its steps: it ends itself)."""
+    studies.may_end(session_id)
     return session_response(live.end(session_id))

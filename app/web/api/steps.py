@@ -10,6 +10,7 @@ from fastapi import Path, Query, Response
 
 from app.sessions.export import export_bytes
 from app.web.api.routing import SUPERVISE, json_response, resource_router
+from app.web.blind import SIGHTED
 from app.web.deps import LiveDep, StoreDep
 from app.web.schemas import ExclusionIn, ExclusionOut, StepOut
 
@@ -28,7 +29,7 @@ router = resource_router("steps")
     "/sessions/{session_id}/steps",
     response_model=list[StepOut],
     responses={200: {"content": EXPORTS}},
-    dependencies=SUPERVISE,
+    dependencies=[*SUPERVISE, SIGHTED],
 )
 def list_steps(
     session_id: str,

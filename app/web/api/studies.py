@@ -11,6 +11,7 @@ from __future__ import annotations
 import json
 from collections.abc import Iterator
 from contextlib import contextmanager
+from datetime import UTC, datetime
 from typing import Annotated, Literal
 
 from fastapi import HTTPException, Query, Request, Response, status
@@ -22,17 +23,20 @@ from app.store.studies import Participant, StudyNotFound, StudySession
 from app.studies.analysis import raw_tlx
 from app.studies.design import StudyError
 from app.studies.results import datapackage, results_bytes, study_results
-from app.studies.service import NotAStudySession, Progress, StudyFinished, StudyService
+from app.studies.service import BoardRow, NotAStudySession, Progress, StudyFinished, StudyService
 from app.web.api.routing import SUPERVISE, json_response, resource_router
 from app.web.auth import Principal, UserDep, allow
 from app.web.deps import StudiesDep
 from app.web.study_schemas import (
     EnrolIn,
     EnrolmentOut,
+    LinkOut,
+    ParticipantOut,
     ParticipantProgressOut,
     QuestionnaireIn,
     QuestionnaireOut,
     StudyCreate,
+    StudyListed,
     StudyOut,
     StudySessionOut,
 )
@@ -109,6 +113,28 @@ def create_study(body: StudyCreate, user: UserDep, studies: StudiesDep) -> Respo
         return json_response(study_out(studies, study.id), status.HTTP_201_CREATED)
 
 
+@router.get("/studies", response_model=list[StudyListed], dependencies=RESEARCH)
+def list_studies(studies: StudiesDep) -> Response:
+    """Every study, oldest first, with how many participants it has enrolled."""
+    out = []
+    for study in studies.store.studies.studies():
+        _study, design = studies.design(study.id)
+        enrolled = len(studies.store.studies.participants(study.id))
+        names = [c.name for c in design.conditions]
+        out.append(
+            StudyListed(
+                id=study.id,
+                name=study.name,
+                conditions=names,
+                enrolled=enrolled,
+                participants=design.participants,
+                created_by=study.created_by,
+                created_at=study.created_at,
+            ).model_dump(mode="json")
+        )
+    return Response(json.dumps(out), media_type="application/json")
+
+
 @router.get("/studies/{study_id}", response_model=StudyOut, dependencies=RESEARCH)
 def get_study(study_id: str, studies: StudiesDep) -> Response:
     """A study: its design and the Latin square's orders."""
@@ -127,6 +153,52 @@ def enrol_participant(study_id: str, body: EnrolIn, request: Request, studies: S
     link = str(request.base_url).rstrip("/") + done.link
     out = EnrolmentOut(code=p.code, link=link, order=list(p.order), username=p.username)
     return json_response(out, status.HTTP_201_CREATED)
+
+
+def participant_out(row: BoardRow) -> ParticipantOut:
+    p = row.progress.participant
+    return ParticipantOut(
+        **progress_out(row.progress).model_dump(),
+        username=p.username,
+        by_link=p.by_link,
+        last_seen=row.last_seen,
+        withdrawn_at=p.withdrawn_at,
+    )
+
+
+@router.get("/studies/{study_id}/participants", response_model=list[ParticipantOut], dependencies=RESEARCH)
+def list_participants(study_id: str, studies: StudiesDep) -> Response:
+    """The board: every participant, where they are and when they were last seen."""
+    with study_errors():
+        rows = studies.board(study_id)
+    body = [participant_out(r).model_dump(mode="json") for r in rows]
+    return Response(json.dumps(body), media_type="application/json")
+
+
+@router.post(
+    "/studies/{study_id}/participants/{code}/link",
+    status_code=201,
+    response_model=LinkOut,
+    dependencies=RESEARCH,
+)
+def reissue_link(study_id: str, code: str, request: Request, studies: StudiesDep) -> Response:
+    """A new one-time link for a participant who lost theirs; the old one stops working (422 for a
+    participant with their own account, 409 for a withdrawn one)."""
+    with study_errors():
+        path = studies.new_link(study_id, code)
+    link = str(request.base_url).rstrip("/") + path
+    return json_response(LinkOut(participant=code, link=link), status.HTTP_201_CREATED)
+
+
+@router.post(
+    "/studies/{study_id}/participants/{code}/withdraw", response_model=ParticipantOut, dependencies=RESEARCH
+)
+def withdraw_participant(study_id: str, code: str, studies: StudiesDep) -> Response:
+    """Withdraw a participant: their data is kept and marked, and left out of the results (409 twice)."""
+    with study_errors():
+        studies.withdraw(study_id, code)
+        row = next(r for r in studies.board(study_id) if r.progress.participant.code == code)
+    return json_response(participant_out(row))
 
 
 @router.get(
@@ -164,13 +236,15 @@ def start_next_session(study_id: str, code: str, user: UserDep, studies: Studies
 )
 def answer_questionnaire(session_id: str, body: QuestionnaireIn, studies: StudiesDep) -> Response:
     """The raw NASA-TLX of an ended study session (409 before it has ended, or twice)."""
+    sent = datetime.now(UTC).isoformat()  # a script sets every scale as it sends them
     with study_errors():
-        answer = studies.answer(session_id, body.scales())
+        answer = studies.answer(session_id, body.scales(), dict.fromkeys(body.scales(), sent))
     out = QuestionnaireOut(
         session_id=answer.session_id,
         scales=answer.scales,
         tlx=raw_tlx({k: float(v) for k, v in answer.scales.items()}),
         submitted_at=answer.submitted_at,
+        set_at=answer.set_at,  # type: ignore[arg-type]  # ISO times: pydantic reads them
     )
     return json_response(out, status.HTTP_201_CREATED)
 

@@ -1,0 +1,117 @@
+"""The study's blind: a participant reaches none of the expert's pages while they take part; a
+study session stays closed to them after it unless the study debriefs; a practice or a session
+cannot be ended early."""
+
+from __future__ import annotations
+
+from typing import Any
+
+from app.config import Settings
+from tests.web.conftest import TestClient, add_user, bearer
+from tests.web.test_api_studies import STUDY, TLX, run_session
+
+#: Every page and API route that shows the expert, a score against it, the hidden learner's
+#: proposals or starts a session of one's own: (method, path); ``{s}`` is a session's id.
+EXPERT_URLS = (
+    ("GET", "/partials/sessions"),
+    ("POST", "/sessions"),
+    ("GET", "/progress"),
+    ("GET", "/api/progress"),
+    ("POST", "/api/sessions"),
+    ("GET", "/sessions/{s}/review"),
+    ("GET", "/sessions/{s}/replay"),
+    ("GET", "/sessions/{s}/scorecard"),
+    ("GET", "/sessions/{s}/map.png"),
+    ("GET", "/sessions/{s}/export"),
+    ("GET", "/api/sessions/{s}/scorecard"),
+    ("GET", "/api/sessions/{s}/steps"),
+)
+
+
+def closed(client: TestClient, who: dict[str, str], session_id: str) -> dict[str, int]:
+    """The status of every expert URL for ``who`` (with ``{s}`` the session)."""
+    got = {}
+    for method, path in EXPERT_URLS:
+        url = path.format(s=session_id)
+        body: dict[str, Any] | None = {} if url == "/api/sessions" else None
+        r = client.request(method, url, headers=who, json=body, follow_redirects=False)
+        got[f"{method} {url}"] = r.status_code
+    return got
+
+
+def test_a_participant_reaches_no_expert_page_while_taking_part(
+    client: TestClient, settings: Settings
+) -> None:
+    researcher = bearer(add_user(settings, "res", "researcher"))
+    who = bearer(add_user(settings, "ann", "trainee"))
+    own = client.post("/api/sessions", json={}, headers=who).json()["id"]
+    before = closed(client, who, own)
+    assert all(code in (200, 201, 303) for code in before.values()), before  # a trainee sees them all
+    study = {**STUDY, "practice_steps": 2}
+    sid = client.post("/api/studies", json=study, headers=researcher).json()["id"]
+    client.post(f"/api/studies/{sid}/participants", json={"username": "ann"}, headers=researcher)
+    home = client.get("/", headers=who, follow_redirects=False)
+    assert home.status_code == 303 and home.headers["location"] == f"/studies/{sid}/participate"
+    practice = client.post(f"/api/studies/{sid}/participants/P01/next", headers=who).json()
+    assert "practice" in practice["name"] and practice["learner"] not in practice["name"]
+    for session_id in (own, practice["id"]):
+        assert set(closed(client, who, session_id).values()) <= {403, 404}
+    end = client.post(f"/api/sessions/{practice['id']}/end", headers=who)
+    assert end.status_code == 409 and "cannot be ended early" in end.text and "2 steps" in end.text
+    run_session(client, who, practice)
+    page = client.get(f"/sessions/{practice['id']}", headers=who, follow_redirects=False)
+    assert page.status_code == 303 and page.headers["location"] == f"/sessions/{practice['id']}/next"
+    sessions = []
+    for _ in STUDY["conditions"]:
+        session = client.post(f"/api/studies/{sid}/participants/P01/next", headers=who).json()
+        for word in (session["study_condition"], session["learner"]):
+            assert word not in session["name"]  # the live page's title names neither
+        live = client.get(f"/sessions/{session['id']}", headers=who)
+        assert live.status_code == 200 and f"learner <b>{session['learner']}</b>" not in live.text
+        run_session(client, who, session)
+        assert set(closed(client, who, session["id"]).values()) <= {403, 404}
+        client.post(f"/api/sessions/{session['id']}/questionnaire", json=TLX, headers=who)
+        sessions.append(session["id"])
+    # Finished, no debrief: the rest of the studio opens again, the study's sessions stay closed.
+    assert client.get("/progress", headers=who).status_code == 200
+    assert client.get(f"/sessions/{sessions[0]}/review", headers=who).status_code == 403
+    assert client.get(f"/sessions/{sessions[0]}/review", headers=researcher).status_code == 200
+
+
+def test_a_study_that_debriefs_opens_the_reviews_after_the_last_questionnaire(
+    client: TestClient, settings: Settings
+) -> None:
+    researcher = bearer(add_user(settings, "res", "researcher"))
+    who = bearer(add_user(settings, "ben", "trainee"))
+    one = {**STUDY, "debrief": True, "conditions": STUDY["conditions"][:1]}
+    sid = client.post("/api/studies", json=one, headers=researcher).json()["id"]
+    client.post(f"/api/studies/{sid}/participants", json={"username": "ben"}, headers=researcher)
+    session = client.post(f"/api/studies/{sid}/participants/P01/next", headers=who).json()
+    run_session(client, who, session)
+    assert client.get(f"/sessions/{session['id']}/review", headers=who).status_code == 403  # owed
+    client.post(f"/api/sessions/{session['id']}/questionnaire", json=TLX, headers=who)
+    assert client.get(f"/sessions/{session['id']}/review", headers=who).status_code == 200
+    page = client.get(f"/studies/{sid}/participate", headers=who)
+    assert "sparc" in page.text  # the debrief names the condition
+
+
+def test_the_wizard_of_oz_page_shows_nothing_of_the_hidden_learner(
+    client: TestClient, settings: Settings
+) -> None:
+    researcher = bearer(add_user(settings, "res", "researcher"))
+    who = bearer(add_user(settings, "cat", "trainee"))
+    wizard = {**STUDY, "conditions": [{**STUDY["conditions"][1], "steps": 6}]}
+    sid = client.post("/api/studies", json=wizard, headers=researcher).json()["id"]
+    client.post(f"/api/studies/{sid}/participants", json={"username": "cat"}, headers=researcher)
+    session = client.post(f"/api/studies/{sid}/participants/P01/next", headers=who).json()
+    for _ in range(3):
+        p = client.get(f"/api/sessions/{session['id']}/proposal", headers=who).json()
+        body = {"proposal_id": p["proposal_id"], "action": "proposition"}
+        assert (
+            client.post(f"/api/sessions/{session['id']}/decisions", json=body, headers=who).status_code == 200
+        )
+    page = client.get(f"/sessions/{session['id']}", headers=who).text
+    assert "→" not in page.split('id="recent"')[1].split("</ol>")[0]  # no "proposed → chosen"
+    # The charts draw no proposals either (the review's charts are made the same way).
+    review = client.get(f"/sessions/{session['id']}/review", headers=researcher).text
+    assert review.count('"proposed_counts":{"encouragement":0,"waving":0,"proposition":0}') == 3
