@@ -26,6 +26,9 @@ SinceOption = Annotated[
 UntilOption = Annotated[
     str | None, typer.Option("--until", help="Only sessions created before this ISO date/time (UTC).")
 ]
+StudyOption = Annotated[
+    str | None, typer.Option("--study", help="Only the sessions of this study (its id: sparc study list).")
+]
 SessionsArgument = Annotated[
     list[str] | None, typer.Argument(help="Session ids (default: every session matching the filters).")
 ]
@@ -53,6 +56,7 @@ def choose_sessions(
     condition: list[str] | None,
     since: str | None,
     until: str | None,
+    study: str | None = None,
 ) -> list[SessionInfo]:
     """The sessions named and filtered; an unknown id or an empty choice is an error."""
     from app.sessions.export import select_sessions
@@ -67,6 +71,7 @@ def choose_sessions(
             condition=condition or None,
             since=parse_when(since, "--since"),
             until=parse_when(until, "--until"),
+            study=study,
         )
     except StoreError as err:
         raise fail(str(err)) from None
@@ -88,6 +93,7 @@ def export(
     condition: ConditionOption = None,
     since: SinceOption = None,
     until: UntilOption = None,
+    study: StudyOption = None,
     db: DbOption = None,
 ) -> None:
     """Write every step of the chosen sessions, one row each, and datapackage.json beside it."""
@@ -101,7 +107,14 @@ def export(
     store = open_store(db)
     try:
         chosen = choose_sessions(
-            store, sessions, profile=profile, learner=learner, condition=condition, since=since, until=until
+            store,
+            sessions,
+            profile=profile,
+            learner=learner,
+            condition=condition,
+            since=since,
+            until=until,
+            study=study,
         )
         result = write_export(store, chosen, fmt, path)
     except StoreError as err:

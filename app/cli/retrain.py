@@ -60,8 +60,15 @@ def retrain(
     path = out or Path("models") / f"{learner}.pt"
     store = open_store(db)
     try:
-        filters = {"profile": profile, "learner": from_learner, "condition": condition}
-        chosen = choose_sessions(store, sessions, since=since, until=until, **filters)
+        chosen = choose_sessions(
+            store,
+            sessions,
+            since=since,
+            until=until,
+            profile=profile,
+            learner=from_learner,
+            condition=condition,
+        )
         decisions, used = _train_and_save(store, chosen, learner=learner, epochs=epochs, seed=seed, path=path)
     except (StoreError, InvalidSpec) as err:
         raise fail(str(err)) from None

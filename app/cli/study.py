@@ -21,6 +21,7 @@ from app.cli.users import add_group
 from app.studies.design import MAX_PARTICIPANTS
 
 if TYPE_CHECKING:
+    from app.store import Store
     from app.studies.design import StudyDesign
     from app.studies.results import StudyResults
 
@@ -127,7 +128,34 @@ def simulate(
         _write(results, out)
 
 
-def create(study: StudyFile, db: DbOption = None) -> None:
+def creator(store: Store, username: str | None) -> str:
+    """Who creates a study from the command line: ``--as USER`` (a researcher or an admin), or
+    else the only admin; an error that says what to do when neither is possible."""
+    from app.domain import GRANTS, Permission, Role
+
+    if username is not None:
+        user = store.accounts.user(username)
+        if user is None:
+            raise fail(f"--as: no user named {username!r} (sparc users list shows who there is)")
+        if Permission.READ_ALL not in GRANTS[user.role]:
+            raise fail(f"--as: {username!r} is a {user.role}; a study is created by a researcher or an admin")
+        return user.username
+    admins = [u.username for u in store.accounts.users() if u.role is Role.ADMIN]
+    if len(admins) == 1:
+        return admins[0]
+    if not admins:
+        raise fail("no admin yet to create the study: say who does with --as USER (a researcher or an admin)")
+    raise fail(f"{len(admins)} admins ({', '.join(admins)}): say which one creates the study with --as USER")
+
+
+def create(
+    study: StudyFile,
+    as_: Annotated[
+        str | None,
+        typer.Option("--as", help="who creates it: a researcher or an admin (default: the only admin)"),
+    ] = None,
+    db: DbOption = None,
+) -> None:
     """Create the study in the database for real participants; prints its id."""
     import tomllib
 
@@ -137,16 +165,14 @@ def create(study: StudyFile, db: DbOption = None) -> None:
     data = tomllib.loads(study.read_text(encoding="utf-8"))
     store = open_store(db, create=True)
     try:
-        made = store.studies.add_study(design.name, design.protocol, data, None)
+        made = store.studies.add_study(design.name, design.protocol, data, creator(store, as_))
     except StoreError as exc:
         raise fail(str(exc)) from None
     finally:
         store.close()
     size = f"{len(design.conditions)} conditions, {design.participants} participants"
     print(f"created study {made.id}: {design.name!r}, {size}")
-    print(
-        f"enrol participants: POST /api/studies/{made.id}/participants; results: /studies/{made.id}/results"
-    )
+    print(f"created by {made.created_by}; enrol participants and follow them at /studies/{made.id}")
 
 
 def register(cli: typer.Typer) -> None:

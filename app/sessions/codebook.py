@@ -28,6 +28,7 @@ from app.domain import (
     SupervisorKind,
 )
 from app.store import SessionInfo
+from app.store.studies import StudySession
 
 EXPORT_VERSION = "1"
 MEDIA_TYPES = {
@@ -50,6 +51,8 @@ class Column:
     levels: tuple[str, ...] | None = None
     of: Callable[[SessionInfo], Any] | None = None
     """How a session column's value is read off the stored session; ``None``: a step column."""
+    of_study: Callable[[StudySession | None], Any] | None = None
+    """How a study column's value is read off the session's place in a study (``None`` outside one)."""
     derived: bool = False
     """A step column computed at export from the stored ones (not a column of the steps table)."""
 
@@ -60,6 +63,11 @@ _OUTPUT = "learner output"
 
 def _session(name: str, type_: str, description: str, of: Callable[[SessionInfo], Any], **kw: Any) -> Column:
     return Column(name, type_, description, of=of, **kw)
+
+
+def _study(name: str, type_: str, description: str, of: Callable[[StudySession], Any]) -> Column:
+    """A study column: empty outside studies."""
+    return Column(name, type_, description, of_study=lambda tie: None if tie is None else of(tie))
 
 
 COLUMNS: tuple[Column, ...] = (
@@ -255,6 +263,30 @@ COLUMNS: tuple[Column, ...] = (
         "Coach mode: the live page said after each step what the expert would have done (docs/coaching.md).",
         lambda s: s.spec.coach,
     ),
+    _study(
+        "study_id",
+        "string",
+        "Id of the study the session is part of; empty outside studies.",
+        lambda t: t.study_id,
+    ),
+    _study(
+        "participant",
+        "string",
+        "The study participant's code (P01, …); empty outside studies.",
+        lambda t: t.code,
+    ),
+    _study(
+        "study_condition",
+        "string",
+        "The study's condition of the session (practice: the practice); empty outside studies.",
+        lambda t: t.condition,
+    ),
+    _study(
+        "position",
+        "integer",
+        "Where the session came in the participant's order (0: the practice, 1: first); empty outside one.",
+        lambda t: t.position,
+    ),
     Column(
         "expert_action",
         "string",
@@ -274,7 +306,8 @@ COLUMNS: tuple[Column, ...] = (
 )
 COLUMN_NAMES: tuple[str, ...] = tuple(c.name for c in COLUMNS)
 SESSION_COLUMNS: tuple[Column, ...] = tuple(c for c in COLUMNS if c.of is not None)
-STEP_COLUMNS: tuple[Column, ...] = tuple(c for c in COLUMNS if c.of is None)
+STUDY_COLUMNS: tuple[Column, ...] = tuple(c for c in COLUMNS if c.of_study is not None)
+STEP_COLUMNS: tuple[Column, ...] = tuple(c for c in COLUMNS if c.of is None and c.of_study is None)
 
 _ARROW_TYPES = {
     "string": pa.string(),

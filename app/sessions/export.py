@@ -33,6 +33,7 @@ from app.sessions.codebook import (
     MEDIA_TYPES,
     SESSION_COLUMNS,
     STEP_COLUMNS,
+    STUDY_COLUMNS,
     arrow_schema,
     datapackage,
 )
@@ -44,12 +45,22 @@ FORMATS: tuple[str, ...] = ("csv", "jsonl", "parquet")
 # -- choosing sessions ------------------------------------------------------------------------
 
 
-def select_sessions(store: Store, session_ids: Sequence[str] = (), **filters: Any) -> list[SessionInfo]:
+def select_sessions(
+    store: Store, session_ids: Sequence[str] = (), *, study: str | None = None, **filters: Any
+) -> list[SessionInfo]:
     """The sessions named (each must exist) and matching every filter of
-    :meth:`~app.store.Store.list_sessions`; all sessions if none is named."""
+    :meth:`~app.store.Store.list_sessions`; all sessions if none is named. ``study``: only that
+    study's sessions (its practice too; ``StudyNotFound`` for an unknown study)."""
     for session_id in session_ids:
         store.get_session(session_id)  # SessionNotFound names the first unknown id
-    return store.list_sessions(ids=list(session_ids) or None, **filters)
+    ids = list(session_ids)
+    if study is not None:
+        store.studies.study(study)  # StudyNotFound names it
+        of_study = [t.session_id for t in store.studies.sessions(study)]
+        ids = [i for i in ids if i in of_study] if ids else of_study
+        if not ids:
+            return []
+    return store.list_sessions(ids=ids or None, **filters)
 
 
 # -- building the table -----------------------------------------------------------------------
@@ -65,6 +76,10 @@ def export_table(store: Store, sessions: Sequence[SessionInfo]) -> pa.Table:
         for c in SESSION_COLUMNS:
             assert c.of is not None
             cols[c.name].extend([c.of(info)] * len(rows))
+        tie = store.studies.session(info.id)
+        for c in STUDY_COLUMNS:
+            assert c.of_study is not None
+            cols[c.name].extend([c.of_study(tie)] * len(rows))
         by_name = list(zip(*rows, strict=True)) if rows else [()] * len(_STEP_NAMES)
         for name, values in zip(_STEP_NAMES, by_name, strict=True):
             if name in _ACTION_COLUMNS:

@@ -71,15 +71,45 @@ def test_the_same_seed_gives_the_same_study(study_file: Path, tmp_path: Path, ca
 
 def test_create_stores_the_study(study_file: Path, tmp_path: Path, capsys) -> None:
     url = f"sqlite:///{tmp_path / 's.db'}"
+    assert main(["users", "add", "boss", "--role", "admin", "--db", url]) == 0
     assert main(["study", "create", str(study_file), "--db", url]) == 0
     assert "created study" in capsys.readouterr().out
+    assert main(["users", "add", "rita", "--role", "researcher", "--db", url]) == 0
+    assert main(["study", "create", str(study_file), "--as", "rita", "--db", url]) == 0
     store = Store(open_database(url))
     try:
-        (study,) = store.studies.studies()
-        assert study.name == "small" and [c["name"] for c in study.design["conditions"]] == [
+        first, second = store.studies.studies()
+        assert first.name == "small" and [c["name"] for c in first.design["conditions"]] == [
             "sparc",
             "wizard",
         ]
+        assert (first.created_by, second.created_by) == ("boss", "rita")  # the only admin, then --as
+    finally:
+        store.close()
+
+
+@pytest.mark.parametrize(
+    ("users", "args", "message"),
+    [
+        ([], [], "no admin yet to create the study: say who does with --as USER"),
+        ([("a1", "admin"), ("a2", "admin")], [], "2 admins (a1, a2): say which one"),
+        ([("tom", "trainee")], ["--as", "tom"], "'tom' is a trainee; a study is created by a researcher"),
+        ([], ["--as", "ghost"], "--as: no user named 'ghost'"),
+    ],
+)
+def test_create_says_who_must_create_the_study(
+    study_file: Path, tmp_path: Path, capsys, users: list[tuple[str, str]], args: list[str], message: str
+) -> None:
+    url = f"sqlite:///{tmp_path / 's.db'}"
+    for name, role in users:
+        assert main(["users", "add", name, "--role", role, "--db", url]) == 0
+    capsys.readouterr()
+    assert main(["study", "create", str(study_file), *args, "--db", url]) == 2
+    (line,) = capsys.readouterr().err.strip().splitlines()
+    assert line.startswith("error: ") and message in line
+    store = Store(open_database(url))
+    try:
+        assert store.studies.studies() == []  # nothing created
     finally:
         store.close()
 
