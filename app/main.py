@@ -17,7 +17,20 @@ from starlette.types import ASGIApp, Receive, Scope, Send
 
 from app.config import Settings
 from app.live.clock import Clock
-from app.web import api, blind, docs, events, login, openapi, pages, progress, review, study_pages, views
+from app.web import (
+    api,
+    blind,
+    docs,
+    events,
+    login,
+    openapi,
+    pages,
+    progress,
+    research_pages,
+    review,
+    study_pages,
+    views,
+)
 from app.web.errors import BodySizeLimit, install_error_handlers
 from app.web.lifespan import make_lifespan
 from app.web.security import Guard
@@ -96,6 +109,7 @@ def create_app(settings: Settings | None = None, *, clock: Clock | None = None) 
         study_pages.join,
         study_pages.router,
         study_pages.research,
+        research_pages.router,
     ):
         app.include_router(router)
     app.include_router(progress.router, dependencies=[blind.SIGHTED])  # the expert's page (the blind)

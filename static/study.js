@@ -29,3 +29,9 @@ document.addEventListener("submit", (e) => {
   problem.textContent = `Set every scale yourself: ${unset.join(", ")} ${unset.length === 1 ? "is" : "are"} not set yet`;
   problem.hidden = false;
 });
+
+// A researcher's form that asks first (withdrawing a participant): data-confirm is the question.
+document.addEventListener("submit", (e) => {
+  const ask = e.target.dataset && e.target.dataset.confirm;
+  if (ask && !window.confirm(ask)) e.preventDefault();
+});

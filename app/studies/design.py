@@ -139,12 +139,18 @@ def code_of(participant: int) -> str:
 def load(path: str | Path) -> StudyDesign:
     """A study design from a TOML file; :class:`StudyError` names what is wrong."""
     try:
-        data = tomllib.loads(Path(path).read_text(encoding="utf-8"))
+        raw = Path(path).read_bytes()
     except OSError as err:
         raise StudyError(f"cannot read the study file {str(path)!r}: {err.strerror or err}") from None
+    return from_dict(read_toml(raw, str(path)))
+
+
+def read_toml(raw: bytes, source: str) -> dict[str, Any]:
+    """A study file's values from its bytes (a file, an upload); :class:`StudyError` if it is not TOML."""
+    try:
+        return tomllib.loads(raw.decode("utf-8"))
     except (tomllib.TOMLDecodeError, UnicodeDecodeError) as err:
-        raise StudyError(f"{str(path)!r} is not a valid TOML file: {err}") from None
-    return from_dict(data)
+        raise StudyError(f"{source!r} is not a valid TOML file: {err}") from None
 
 
 def from_dict(data: dict[str, Any]) -> StudyDesign:

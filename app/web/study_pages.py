@@ -23,7 +23,7 @@ from app.domain import TLX_MAX, TLX_MIN, TLX_SCALES, Permission, Status
 from app.store.studies import StudyConflict, StudyRecord
 from app.studies.analysis import MEASURES
 from app.studies.figure import study_figure
-from app.studies.results import COLUMNS, study_results
+from app.studies.results import study_results
 from app.studies.service import StudyService
 from app.web.api.studies import study_errors
 from app.web.auth import UserDep, allow, page_user
@@ -80,6 +80,24 @@ class ParticipantPage(View):
     tlx_max: int = TLX_MAX
 
 
+#: The measures as the results page says them (times in seconds; the export keeps its units).
+SHOWN_MEASURES = {**MEASURES, "median_response_ms": "median response time (s)"}
+#: The results page's table of rows: (column, heading); the TLX subscales share one cell.
+ROW_COLUMNS = (
+    ("participant", "participant"),
+    ("condition", "condition"),
+    ("position", "position"),
+    ("steps", "steps"),
+    ("interventions", "interventions"),
+    ("intervention_ratio", "intervention ratio"),
+    ("agreement", "agreement"),
+    ("final_performance", "final performance"),
+    ("median_response_ms", "median response (s)"),
+    ("time_to_finish_s", "time to finish (s)"),
+    ("tlx", "raw TLX"),
+)
+
+
 @dataclass(frozen=True, slots=True)
 class StudyResultsPage(View):
     """A study's results for its researcher: the figure, mean ± sd per condition, the tests, the rows."""
@@ -94,9 +112,10 @@ class StudyResultsPage(View):
     summary: dict[str, dict[str, str]]
     """Per condition, per measure: "mean ± sd (n)"."""
     comparisons: list[dict[str, object]]
-    columns: list[str]
-    rows: list[list[str]]
-    measures: tuple[tuple[str, str], ...] = tuple(MEASURES.items())
+    rows: list[dict[str, str]]
+    """Each row's cells by the columns of :data:`ROW_COLUMNS`, its ``session_id`` and ``scales``."""
+    measures: tuple[tuple[str, str], ...] = tuple(SHOWN_MEASURES.items())
+    columns: tuple[tuple[str, str], ...] = ROW_COLUMNS
 
 
 def set_time(text: str) -> str | None:
@@ -231,10 +250,32 @@ def after_session(session_id: str, studies: StudiesDep) -> Response:
     return _see(f"/studies/{tie.study_id}/participate")
 
 
-def _cell(value: Any, digits: int = 3) -> str:
+def _cell(value: Any) -> str:
+    """A value as the results page prints it: no exponents, digits that fit the size."""
     if value is None or (isinstance(value, float) and not math.isfinite(value)):
         return "–"
-    return f"{value:.{digits}g}" if isinstance(value, float) else str(value)
+    if not isinstance(value, float):
+        return str(value)
+    size = abs(value)
+    if size >= 100:
+        return f"{value:,.0f}"
+    if size >= 10:
+        return f"{value:.1f}"
+    return f"{value:.3f}" if size >= 0.001 or value == 0 else f"{value:.1e}"
+
+
+def _p(value: float) -> str:
+    """A p-value as the page prints it (below 0.001: "< 0.001")."""
+    if not math.isfinite(value):
+        return "–"
+    return "< 0.001" if value < 0.001 else f"{value:.3f}"
+
+
+def _in_seconds(measure: str, value: Any) -> Any:
+    """A measure's value in the page's unit (a response time in seconds, not milliseconds)."""
+    if measure == "median_response_ms" and isinstance(value, float):
+        return value / 1000
+    return value
 
 
 @research.get("/studies/{study_id}/results", response_class=HTMLResponse)
@@ -244,28 +285,32 @@ def results_page(request: Request, study_id: str, studies: StudiesDep, templates
         found = study_results(studies.store, study_id)
         study, design = studies.design(study_id)
     summary = {
-        c: {m: f"{_cell(v['mean'])} ± {_cell(v['sd'])} (n {v['n']})" for m, v in per.items()}
+        c: {
+            m: f"{_cell(_in_seconds(m, v['mean']))} ± {_cell(_in_seconds(m, v['sd']))} (n {v['n']})"
+            for m, v in per.items()
+        }
         for c, per in found.summary().items()
     }
     comparisons = [
         {
-            "measure": c.measure,
+            "measure": SHOWN_MEASURES.get(c.measure, c.measure),
             "a": c.a,
             "b": c.b,
             "n": c.n,
             "diff": f"{_cell(c.mean_difference)} [{_cell(c.ci95[0])}, {_cell(c.ci95[1])}]",
             "t": _cell(c.t),
-            "p_t": _cell(c.p_t),
-            "p_w": _cell(c.p_wilcoxon),
+            "p_t": _p(c.p_t),
+            "p_w": _p(c.p_wilcoxon),
             "d_z": _cell(c.d_z),
         }
         for c in found.comparisons()
     ]
-    table = [c.name for c in COLUMNS]
     rows = []
     for r in found.rows:
-        values = {**r.as_dict(), "order": ">".join(found.orders.get(r.participant, ()))}
-        rows.append([_cell(values.get(name)) for name in table])
+        values = r.as_dict()
+        cells = {name: _cell(_in_seconds(name, values.get(name))) for name, _heading in ROW_COLUMNS}
+        scales = " · ".join(f"{s} {v:g}" for s, v in r.tlx_scales.items())
+        rows.append({**cells, "session_id": r.session_id or "", "scales": scales})
     enrolled = len(studies.store.studies.participants(study_id))
     page = StudyResultsPage(
         study.id,
@@ -275,7 +320,6 @@ def results_page(request: Request, study_id: str, studies: StudiesDep, templates
         found.conditions,
         summary,
         comparisons,
-        table,
         rows,
     )
     return show(request, templates, page)

@@ -27,8 +27,13 @@ def test_the_results_page_shows_the_tables_the_figure_and_the_exports(
             client.post(f"/api/sessions/{session['id']}/questionnaire", json=TLX, headers=who)
     page = client.get(f"/studies/{sid}/results", headers=researcher)
     assert page.status_code == 200
-    for text in ("Per condition (mean ± sd)", "Paired comparisons", "intervention_ratio", "wizard", "P02"):
+    for text in ("Per condition (mean ± sd)", "Paired comparisons", "wizard", "P02", "2 participants"):
         assert text in page.text
+    # Measures in words, times in seconds, numbers without exponents.
+    assert "intervention ratio (interventions / steps)</th>" in page.text
+    assert "intervention_ratio" not in page.text
+    assert "median response time (s)" in page.text and "(ms)" not in page.text
+    assert "e+0" not in page.text and "mental 40 · physical 5" in page.text
     assert f"/api/studies/{sid}/results?format=parquet" in page.text
     png = client.get(f"/studies/{sid}/figure.png", headers=researcher)
     assert png.status_code == 200 and png.content.startswith(b"\x89PNG")
