@@ -25,6 +25,7 @@ from app.web import (
     login,
     openapi,
     pages,
+    people,
     progress,
     research_pages,
     review,
@@ -110,6 +111,7 @@ def create_app(settings: Settings | None = None, *, clock: Clock | None = None) 
         study_pages.router,
         study_pages.research,
         research_pages.router,
+        people.router,
     ):
         app.include_router(router)
     app.include_router(progress.router, dependencies=[blind.SIGHTED])  # the expert's page (the blind)

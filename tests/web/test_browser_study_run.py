@@ -213,3 +213,16 @@ def test_a_study_of_three_conditions_runs_end_to_end_in_the_browser(
         results.set_index("session_id")["interventions"].to_dict()
         == joined.groupby("session_id")["intervened"].sum().to_dict()
     )
+
+
+def test_the_people_page_is_accessible_and_fits_a_phone(
+    browser: Browser, live_server: ServerThread, settings: Settings
+) -> None:
+    add_user(settings, "rita", "admin", PASSWORD)  # signs in as researcher_context does
+    for viewport in (DESKTOP, PHONE):
+        ctx = researcher_context(browser, live_server, viewport)
+        p = ctx.new_page()
+        p.goto(f"{live_server.url}/people")
+        expect(p.locator("#people")).to_contain_text("tester")
+        checked(p, viewport["width"])
+        ctx.close()
