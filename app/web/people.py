@@ -14,6 +14,7 @@ from typing import Annotated, ClassVar
 
 from fastapi import APIRouter, Depends, Form, Request
 from fastapi.responses import HTMLResponse, Response
+from fastapi.templating import Jinja2Templates
 
 from app.accounts import AccountService
 from app.domain import Permission, Role
@@ -74,85 +75,75 @@ def people_page(
     return PeoplePage(people, you, said, problem)
 
 
-@router.get("/people", response_class=HTMLResponse)
-def people_view(
+@dataclass(frozen=True, slots=True)
+class Desk:
+    """What every route of the page works with, and its one way to answer: the page again."""
+
+    request: Request
+    you: str
+    accounts: AccountService
+    studies: StudyService
+    templates: Jinja2Templates
+
+    def answer(self, done: str = "", error: AccountError | None = None, refused: int = 422) -> Response:
+        """The page, saying what was done, or why not (``refused``: the status then)."""
+        if error is not None:
+            page = people_page(self.accounts, self.studies, self.you, problem=f"Not done: {error}.")
+            return show(self.request, self.templates, page, status_code=refused)
+        return show(
+            self.request, self.templates, people_page(self.accounts, self.studies, self.you, said=done)
+        )
+
+
+def desk(
     request: Request, user: UserDep, accounts: AccountsDep, studies: StudiesDep, templates: TemplatesDep
-) -> Response:
+) -> Desk:
+    return Desk(request, user.user.username, accounts, studies, templates)
+
+
+DeskDep = Annotated[Desk, Depends(desk)]
+
+
+@router.get("/people", response_class=HTMLResponse)
+def people_view(desk: DeskDep) -> Response:
     """Everyone who may sign in."""
-    return show(request, templates, people_page(accounts, studies, user.user.username))
-
-
-def _after(
-    request: Request,
-    templates: TemplatesDep,
-    accounts: AccountService,
-    studies: StudyService,
-    you: str,
-    done: str,
-    error: AccountError | None,
-    refused: int = 422,
-) -> Response:
-    """The page again, saying what was done, or why not (``refused``: its status)."""
-    if error is not None:
-        page = people_page(accounts, studies, you, problem=f"Not done: {error}.")
-        return show(request, templates, page, status_code=refused)
-    return show(request, templates, people_page(accounts, studies, you, said=done))
+    return desk.answer()
 
 
 @router.post("/people", response_class=HTMLResponse)
 def add_person(
-    request: Request,
-    user: UserDep,
-    accounts: AccountsDep,
-    studies: StudiesDep,
-    templates: TemplatesDep,
+    desk: DeskDep,
     username: Annotated[str, Form(max_length=200)] = "",
     role: Annotated[str, Form(max_length=40)] = "trainee",
     password: Annotated[str, Form(max_length=1024)] = "",
 ) -> Response:
     """Add a person (no password: they sign in with tokens only, as ``sparc users add``)."""
     try:
-        made = accounts.add_user(username, role, password or None)
+        made = desk.accounts.add_user(username, role, password or None)
     except AccountError as exc:
-        return _after(request, templates, accounts, studies, user.user.username, "", exc)
+        return desk.answer(error=exc)
     how = "password set" if password else "no password: tokens only"
-    done = f"Added {made.username} ({made.role}, {how})."
-    return _after(request, templates, accounts, studies, user.user.username, done, None)
+    return desk.answer(f"Added {made.username} ({made.role}, {how}).")
 
 
 @router.post("/people/{username}/password", response_class=HTMLResponse)
 def reset_password(
-    request: Request,
-    username: str,
-    user: UserDep,
-    accounts: AccountsDep,
-    studies: StudiesDep,
-    templates: TemplatesDep,
-    password: Annotated[str, Form(max_length=1024)] = "",
+    username: str, desk: DeskDep, password: Annotated[str, Form(max_length=1024)] = ""
 ) -> Response:
     """Set a person's password (an admin's reset: their browsers are signed out)."""
     try:
-        accounts.set_password(username, password)
+        desk.accounts.set_password(username, password)
     except AccountError as exc:
-        return _after(request, templates, accounts, studies, user.user.username, "", exc)
-    done = f"The password of {username} is set; their browsers are signed out."
-    return _after(request, templates, accounts, studies, user.user.username, done, None)
+        return desk.answer(error=exc)
+    return desk.answer(f"The password of {username} is set; their browsers are signed out.")
 
 
 @router.post("/people/{username}/remove", response_class=HTMLResponse)
-def remove_person(
-    request: Request,
-    username: str,
-    user: UserDep,
-    accounts: AccountsDep,
-    studies: StudiesDep,
-    templates: TemplatesDep,
-) -> Response:
+def remove_person(username: str, desk: DeskDep) -> Response:
     """Remove a person: tokens revoked, browsers signed out; their sessions and decisions stay."""
     name = username.strip().lower()  # as sparc users remove reads it
     try:
-        accounts.accounts.remove_user(name)
+        desk.accounts.accounts.remove_user(name)
     except AccountError as exc:  # the last admin, or nobody of that name: a conflict with what is
-        return _after(request, templates, accounts, studies, user.user.username, "", exc, 409)
-    done = f"Removed {name} (the name is not reused); their sessions and decisions stay."
-    return _after(request, templates, accounts, studies, user.user.username, done, None)
+        return desk.answer(error=exc, refused=409)
+    return desk.answer(f"Removed {name} (the name is not reused); their sessions and decisions stay.")
