@@ -7,6 +7,7 @@ the study (``sparc study simulate``) and creates it (``sparc study create``)::
     protocol = "You will supervise a robot playing a sorting game with a child..."
     participants = 12
     practice_steps = 20          # optional practice session before the first condition
+    debrief = false              # optional: after the last questionnaire, the participant learns more
 
     [[conditions]]
     name = "sparc"
@@ -87,6 +88,9 @@ class StudyDesign:
     participants: int
     protocol: str = ""
     practice_steps: int = 0
+    debrief: bool = False
+    """After their last questionnaire, the participant is told which condition each session was and
+    may open their sessions' reviews (the expert's choices); ``False``: they never learn either."""
 
     def orders(self) -> list[tuple[str, ...]]:
         """The balanced Latin square's rows, as condition names."""
@@ -135,17 +139,23 @@ def code_of(participant: int) -> str:
 def load(path: str | Path) -> StudyDesign:
     """A study design from a TOML file; :class:`StudyError` names what is wrong."""
     try:
-        data = tomllib.loads(Path(path).read_text(encoding="utf-8"))
+        raw = Path(path).read_bytes()
     except OSError as err:
         raise StudyError(f"cannot read the study file {str(path)!r}: {err.strerror or err}") from None
+    return from_dict(read_toml(raw, str(path)))
+
+
+def read_toml(raw: bytes, source: str) -> dict[str, Any]:
+    """A study file's values from its bytes (a file, an upload); :class:`StudyError` if it is not TOML."""
+    try:
+        return tomllib.loads(raw.decode("utf-8"))
     except (tomllib.TOMLDecodeError, UnicodeDecodeError) as err:
-        raise StudyError(f"{str(path)!r} is not a valid TOML file: {err}") from None
-    return from_dict(data)
+        raise StudyError(f"{source!r} is not a valid TOML file: {err}") from None
 
 
 def from_dict(data: dict[str, Any]) -> StudyDesign:
     """A study design from plain values (a TOML file, or the API's body)."""
-    _only(data, {"name", "protocol", "participants", "practice_steps", "conditions"}, "the study")
+    _only(data, {"name", "protocol", "participants", "practice_steps", "debrief", "conditions"}, "the study")
     name = _text(data.get("name"), "the study's name")
     raw = data.get("conditions")
     if not isinstance(raw, list) or not raw:
@@ -161,7 +171,10 @@ def from_dict(data: dict[str, Any]) -> StudyDesign:
         raise StudyError(f"protocol must be a text of at most {MAX_PROTOCOL:,} characters")
     participants = _int(data.get("participants", 12), "participants", 1, MAX_PARTICIPANTS)
     practice = _int(data.get("practice_steps", 0), "practice_steps", 0, MAX_PRACTICE_STEPS)
-    return StudyDesign(name, conditions, participants, protocol, practice)
+    debrief = data.get("debrief", False)
+    if not isinstance(debrief, bool):
+        raise StudyError(f"debrief must be true or false, got {debrief!r}")
+    return StudyDesign(name, conditions, participants, protocol, practice, debrief)
 
 
 def spec_of(condition: ConditionDesign, name: str) -> SessionSpec:
