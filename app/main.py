@@ -16,6 +16,7 @@ from fastapi.templating import Jinja2Templates
 from starlette.types import ASGIApp, Receive, Scope, Send
 
 from app.config import Settings
+from app.domain import Role
 from app.live.clock import Clock
 from app.web import (
     api,
@@ -40,12 +41,22 @@ ROOT = Path(__file__).resolve().parent.parent
 
 
 def _signed_in(request: Request) -> dict[str, Any]:
-    # Every page's template sees who is signed in and the CSRF token its forms and scripts send.
+    # Every page's template sees who is signed in and the CSRF token its forms and scripts send;
+    # for a study's participant, that they are blind now (the bar offers no progress page) and
+    # the name they know themselves by ("P01 · the study"), not their link account's.
     principal = getattr(request.state, "principal", None)
-    return {
-        "user": None if principal is None else principal.user,
-        "csrf_token": None if principal is None else principal.csrf_token,
-    }
+    if principal is None:
+        return {"user": None, "csrf_token": None, "blind": False, "shown_name": None}
+    username = principal.user.username
+    services = getattr(request.app.state, "services", None)
+    blind, shown = False, username
+    if services is not None and principal.user.role is Role.TRAINEE:
+        participant = services.studies.participant_of(username)
+        if participant is not None:
+            blind = services.studies.blind(username) is not None
+            if participant.by_link:
+                shown = f"{participant.code} · {services.studies.design(participant.study_id)[0].name}"
+    return {"user": principal.user, "csrf_token": principal.csrf_token, "blind": blind, "shown_name": shown}
 
 
 class Studio(FastAPI):

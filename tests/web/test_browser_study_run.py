@@ -169,6 +169,9 @@ def test_a_study_of_three_conditions_runs_end_to_end_in_the_browser(
         checked(p, viewport["width"])
         for position, condition in enumerate(square[number], start=1):
             p.click("#start")
+            if position == 1:  # the live page's bar: their name as they know it, no closed page
+                expect(p.locator("nav .logout button")).to_contain_text(f"Sign out P0{number + 1} · ")
+                expect(p.locator('nav a[href="/progress"]')).to_have_count(0)
             take_session(p, server, keys[condition])
             checked(p, viewport["width"])
             if phone and position == 2:

@@ -68,12 +68,14 @@ def test_a_participant_reaches_no_expert_page_while_taking_part(
             assert word not in session["name"]  # the live page's title names neither
         live = client.get(f"/sessions/{session['id']}", headers=who)
         assert live.status_code == 200 and f"learner <b>{session['learner']}</b>" not in live.text
+        assert 'href="/progress"' not in live.text  # the bar offers no page that would be closed
         run_session(client, who, session)
         assert set(closed(client, who, session["id"]).values()) <= {403, 404}
         client.post(f"/api/sessions/{session['id']}/questionnaire", json=TLX, headers=who)
         sessions.append(session["id"])
     # Finished, no debrief: the rest of the studio opens again, the study's sessions stay closed.
     assert client.get("/progress", headers=who).status_code == 200
+    assert 'href="/progress"' in client.get("/account/password", headers=who).text
     assert client.get(f"/sessions/{sessions[0]}/review", headers=who).status_code == 403
     assert client.get(f"/sessions/{sessions[0]}/review", headers=researcher).status_code == 200
 
