@@ -308,14 +308,17 @@ def test_a_refused_step_in_a_group_fails_alone_and_the_others_commit(store: Stor
     b = store.create_session(SessionSpec(name="b", learner="random"))
     log = records(2)
 
-    def slow_commit(conn: object) -> None:
+    begun = threading.Event()
+
+    def slow_commit(conn: object) -> None:  # a slow disk: what comes meanwhile queues up
+        begun.set()
         time.sleep(0.05)
 
     event.listen(store.db.engine, "commit", slow_commit)
     try:
         blocker = threading.Thread(target=store.append_step, args=(a.id, log[0]))
         blocker.start()
-        time.sleep(0.01)  # the writer is now committing a's step; the next three queue up together
+        assert begun.wait(10)  # the writer is now committing a's step; the next two queue up together
         results: dict[str, object] = {}
 
         def call(name: str, fn: object, *args: object) -> None:

@@ -3,8 +3,8 @@
 from __future__ import annotations
 
 import threading
-import time
 from collections.abc import Iterator
+from contextlib import contextmanager
 
 import pytest
 from sqlalchemy import Column, Integer, MetaData, String, Table, event, insert, select
@@ -39,12 +39,22 @@ def stored(database: Database) -> list[int]:
         return [r[0] for r in conn.execute(select(_ITEMS.c.id).order_by(_ITEMS.c.id))]
 
 
-def slowly(database: Database, seconds: float):  # type: ignore[no-untyped-def]
-    def slow_commit(conn: object) -> None:
-        time.sleep(seconds)
+@contextmanager
+def held_commit(database: Database) -> Iterator[tuple[threading.Event, threading.Event]]:
+    """Commits wait for ``release``; ``begun`` is set once the first of them has started: what
+    is submitted in between queues up behind it, whatever the machine's speed."""
+    begun, release = threading.Event(), threading.Event()
 
-    event.listen(database.engine, "commit", slow_commit)
-    return lambda: event.remove(database.engine, "commit", slow_commit)
+    def hold(conn: object) -> None:
+        begun.set()
+        release.wait(30)
+
+    event.listen(database.engine, "commit", hold)
+    try:
+        yield begun, release
+    finally:
+        release.set()
+        event.remove(database.engine, "commit", hold)
 
 
 def test_a_write_returns_once_committed(writer: Writer, database: Database) -> None:
@@ -53,31 +63,27 @@ def test_a_write_returns_once_committed(writer: Writer, database: Database) -> N
 
 
 def test_writes_queued_during_a_commit_share_the_next_one(writer: Writer, database: Database) -> None:
-    undo = slowly(database, 0.05)
-    try:
+    with held_commit(database) as (begun, release):
         first = writer.submit(put(0), "first")
-        time.sleep(0.01)  # the writer is committing job 0; these queue up meanwhile
+        assert begun.wait(10)  # the writer is committing job 0; these queue up meanwhile
         rest = [writer.submit(put(i), f"job {i}") for i in range(1, 21)]
+        release.set()
         assert [f.result() for f in [first, *rest]] == list(range(21))
-    finally:
-        undo()
     assert stored(database) == list(range(21))
     assert writer.batches == 2  # job 0 alone, then the twenty together: two fsyncs, not 21
 
 
 def test_a_failing_job_in_a_batch_fails_alone(writer: Writer, database: Database) -> None:
-    undo = slowly(database, 0.05)
-    try:
+    with held_commit(database) as (begun, release):
         writer.submit(put(0), "first")
-        time.sleep(0.01)
+        assert begun.wait(10)  # the next three queue up and go in one batch
         ok = writer.submit(put(1), "ok")
         clash = writer.submit(put(1, "again"), "the same id again")  # violates the primary key
         later = writer.submit(put(2), "later")
+        release.set()
         assert ok.result() == 1 and later.result() == 2
         with pytest.raises(StoreError, match="the same id again"):
             clash.result()
-    finally:
-        undo()
     assert stored(database) == [0, 1, 2]
 
 
