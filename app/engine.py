@@ -27,7 +27,7 @@ from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
 
-from app.domain import N_ACTIONS, Action, Condition, Decision, DecisionKind, Proposal
+from app.domain import N_ACTIONS, Action, Condition, Decision, DecisionKind, Proposal, StepInput
 from app.learner.base import Forgets, Learner
 
 State = tuple[float, float, float]
@@ -100,6 +100,12 @@ class StepRecord:
     excluded_before_step: int | None = None
     """The step that was pending when this one was excluded: the learner forgot it just before
     learning from that step (resume replays the forgetting at the same point)."""
+    input: StepInput | None = None
+    """How the decision reached the server (a key, a pointer, the API, or the countdown ran out);
+    ``None``: a batch run, or a step stored before the record said so."""
+    watched: bool | None = None
+    """Whether a page of the session was open and visible when the step was decided; ``None``: no
+    page of the session was ever open (an API-driven session), a batch run, or an older step."""
 
 
 def _as_state(obs: Any) -> State:

@@ -6,11 +6,14 @@
   "use strict";
   const root = document.getElementById("live");
   const sid = root.dataset.sessionId;
+  const view = root.dataset.view; // this page load's name: its stream and its reports carry it
   const $ = (id) => document.getElementById(id);
   const KEYS = { " ": "accept", Enter: "accept", 1: "choose-encouragement", 2: "choose-waving", 3: "choose-proposition" };
   const ui = {
     offsetMs: offsetFrom(root.dataset.serverTime), history: [], state: "connecting", connected: false, opened: false,
     sources: new WeakSet(), // the event sources whose JSON events are followed
+    input: null, // "key" while a key clicks a decision's button (a click of the pointer otherwise)
+    drawn: {}, // proposal id -> when this page drew it (its countdown runs from then)
   };
 
   function offsetFrom(serverTime) { return serverTime ? Date.parse(serverTime) - Date.now() : 0; }
@@ -27,10 +30,13 @@
     if (card && bar && card.dataset.deadline) {
       const deadline = Date.parse(card.dataset.deadline);
       const total = Math.max(1, deadline - Date.parse(card.dataset.proposedAt));
-      const left = Math.max(0, deadline - now());
+      // Until the server has restarted the countdown from this page's drawing, run it from there.
+      const drawn = card.dataset.shown === "true" ? null : ui.drawn[card.dataset.proposalId];
+      const end = drawn ? Math.min(deadline, drawn + total) : deadline;
+      const left = Math.max(0, Math.min(end - now(), total));
       bar.style.width = `${(100 * left) / total}%`;
       bar.classList.toggle("low", left / total < 0.34);
-      const text = !ui.connected ? "No connection: the server's countdown goes on; this page shows what happened when it is back."
+      const text = !ui.connected ? "No connection to the server: nothing you press is sent. With no page of the session connected, it pauses at its deadline instead of running the proposal."
         : left > 0 ? `${(left / 1000).toFixed(1)} s left: it runs unless you choose`
         : `Time is up: ${card.dataset.action} runs.`;
       if ($("countdown-text").textContent !== text) $("countdown-text").textContent = text;
@@ -50,12 +56,25 @@
     }
   }
 
-  // -- keys: Space or Enter accepts, 1 2 3 choose, U undoes the last step's learning ----------
+  // -- keys: Space accepts, 1 2 3 choose, wherever the focus is; U undoes the last step's learning
+  // Space means Accept even on a focused button (the label says "Accept … [Space]"): a button
+  // clicked before must not take the later presses. Enter still clicks a focused button, link or
+  // summary. With the page's keys turned off (the option, kept in this browser), keys do what
+  // they do anywhere else.
+
+  const keysOption = $("page-keys");
+  const keysKey = "sparc:page-keys";
+  keysOption.checked = localStorage.getItem(keysKey) !== "0";
+  keysOption.addEventListener("change", () => localStorage.setItem(keysKey, keysOption.checked ? "1" : "0"));
+  const typing = (t) => t.closest("select, textarea, [contenteditable]") ||
+    (t.closest("input") && !["checkbox", "radio"].includes(t.type)) || t === keysOption;
 
   document.addEventListener("keydown", (e) => {
-    if (e.defaultPrevented || e.repeat || e.altKey || e.ctrlKey || e.metaKey) return;
+    if (!keysOption.checked || e.defaultPrevented || e.altKey || e.ctrlKey || e.metaKey) return;
     const t = e.target;
-    if (t.closest("input, select, textarea, [contenteditable]")) return;
+    if (typing(t)) return;
+    if (e.key === " " && e.repeat) { e.preventDefault(); return; }
+    if (e.repeat) return;
     if (e.key === "u" || e.key === "U") {
       const undo = document.querySelector("#recent .undo");
       if (undo && ui.connected) { e.preventDefault(); undo.click(); }
@@ -63,12 +82,20 @@
     }
     const id = KEYS[e.key];
     if (!id) return;
-    // A focused button, link or summary answers Space and Enter itself.
-    if (id === "accept" && t.closest("button, a, summary")) return;
+    if (e.key === "Enter" && t.closest("button, a, summary")) return; // Enter: the focused control
+    e.preventDefault(); // Space would click the focused button, or scroll the page
     const button = $(id);
-    if (!button) return;
-    e.preventDefault(); // Space would scroll the page
-    if (ui.connected) button.click();
+    if (!button || !ui.connected) return;
+    ui.input = "key";
+    try { button.click(); } finally { ui.input = null; }
+  });
+  // A focused button is clicked by Space when the key comes up: not while the page's keys are on.
+  document.addEventListener("keyup", (e) => {
+    if (keysOption.checked && e.key === " " && !typing(e.target) && e.target.closest("button, summary")) e.preventDefault();
+  });
+  // Each decision says how it was made: a key (above) or the pointer.
+  document.body.addEventListener("htmx:configRequest", (e) => {
+    if (e.detail.elt.closest && e.detail.elt.closest(".decide")) e.detail.parameters.input = ui.input || "pointer";
   });
 
   // -- the connection ---------------------------------------------------------------------------
@@ -90,13 +117,15 @@
     // again only once the server's snapshot (its first event, "history") has been shown.
     if (ui.opened) setConnection("syncing", "Reconnected — catching up…");
     else setConnection("live", "live");
+    if (document.visibilityState !== "visible") reportVisibility(); // opened in a hidden tab
+    reportShown();
     ui.opened = true;
     if ($("notice").textContent === NETWORK) $("notice").textContent = "";
     const source = e.detail.source;
     if (ui.sources.has(source)) return; // the browser reconnected the same source
     ui.sources.add(source);
     source.addEventListener("history", (m) => {
-      if (ui.state === "syncing") setConnection("live", "live");
+      if (ui.state === "syncing") { setConnection("live", "live"); reportShown(); }
       root.dataset.synced = "true"; // the server's snapshot is on the page (its last part is this)
       const d = JSON.parse(m.data);
       ui.offsetMs = offsetFrom(d.server_time);
@@ -112,6 +141,7 @@
     });
     source.addEventListener("stopping", () => setConnection("lost", "The server stopped — reconnecting…"));
   });
+  root.addEventListener("htmx:sseMessage", reportShown);
   root.addEventListener("htmx:sseError", () => {
     if (status() === "ended") return;
     if (!$("conn").textContent.startsWith("The server stopped")) setConnection("lost", "No connection to the server — reconnecting…");
@@ -119,7 +149,10 @@
   });
   root.addEventListener("htmx:sseClose", () => { if (status() === "ended") setConnection("ended", "The session has ended."); });
   // Swapped-in buttons arrive enabled: keep them marked while there is no connection.
-  document.body.addEventListener("htmx:afterSwap", () => { if (!ui.connected) setConnection(ui.state, $("conn").textContent); });
+  document.body.addEventListener("htmx:afterSwap", () => {
+    if (!ui.connected) setConnection(ui.state, $("conn").textContent);
+    reportShown();
+  });
   document.body.addEventListener("htmx:beforeRequest", (e) => { if (!ui.connected && e.detail.elt.closest(".decide")) e.preventDefault(); });
   document.body.addEventListener("htmx:sendError", () => { $("notice").textContent = NETWORK; });
 
@@ -146,6 +179,29 @@
   window.addEventListener("pagehide", () => { leaving = true; });
   window.addEventListener("pageshow", () => { leaving = false; });
 
+  // -- what this page shows: visible or hidden, and when it drew each proposal ---------------------
+  // The server counts a session's countdown as watched only while a page of it is open (its
+  // stream) and visible; a countdown starts again when a page first draws the proposal, so the
+  // person gets the whole window (docs/supervision.md).
+
+  function reportVisibility() {
+    post(`/sessions/${encodeURIComponent(sid)}/view`, { view, visible: document.visibilityState === "visible" ? "true" : "false" });
+  }
+
+  function reportShown() {
+    const card = $("pending");
+    if (!ui.connected || !card || !card.dataset.deadline || card.dataset.shown === "true") return;
+    if (document.visibilityState !== "visible") return;
+    const id = card.dataset.proposalId;
+    if (!id || ui.drawn[id]) return;
+    ui.drawn[id] = now();
+    // After the next frame: the card is on the screen, not only in the document.
+    requestAnimationFrame(() => setTimeout(() => {
+      ui.drawn[id] = now();
+      post(`/sessions/${encodeURIComponent(sid)}/shown`, { proposal_id: id });
+    }, 0));
+  }
+
   function post(url, body) {
     const meta = document.querySelector('meta[name="csrf-token"]');
     const headers = { "HX-Request": "true", "Content-Type": "application/x-www-form-urlencoded" };
@@ -154,6 +210,8 @@
   }
 
   document.addEventListener("visibilitychange", () => {
+    if (!leaving && ui.connected) reportVisibility();
+    if (document.visibilityState === "visible") reportShown();
     if (document.visibilityState === "hidden") {
       if (leaving || status() === "ended") return;
       away = { at: Date.now(), step: stepCount(), paused: false };

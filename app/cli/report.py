@@ -83,7 +83,8 @@ def scorecard_markdown(name: str, card: Scorecard) -> str:
         )
     if card.robot_agreement is not None:
         lines.append(f"| the robot's final policy agrees with the expert | {_pct(card.robot_agreement)} |")
-    return "\n".join(lines)
+    lines += ["", *(f"{item.words} (steps {', '.join(map(str, item.steps))})." for item in card.left_out)]
+    return "\n".join(lines).rstrip()
 
 
 def register(cli: typer.Typer) -> None:

@@ -91,6 +91,25 @@ class DecisionKind(Vocabulary):
     CHOSEN = "chosen"
 
 
+class StepInput(Vocabulary):
+    """How a step's decision reached the server (``docs/supervision.md``, "The record").
+
+    - ``key``: a key on the live page (Space accepts, 1 2 3 choose).
+    - ``pointer``: a click or a tap on one of the live page's buttons.
+    - ``api``: a request to the JSON API (a script, a notebook, ``SupervisorClient``).
+    - ``timer``: nobody answered; the countdown ran out and the proposal ran.
+    """
+
+    KEY = "key"
+    POINTER = "pointer"
+    API = "api"
+    TIMER = "timer"
+
+
+#: The inputs a page may report for its own decisions (the rest are the server's to set).
+PAGE_INPUTS: tuple[StepInput, ...] = (StepInput.KEY, StepInput.POINTER)
+
+
 class DecisionQuality(Vocabulary):
     """A step's decision against the expert's choice (coaching; ``app/sessions/coaching.py``)."""
 
@@ -161,11 +180,15 @@ class WarningReason(Vocabulary):
 class NoticeKind(Vocabulary):
     """What the attention guard tells the supervisor: the session paused itself (``unsupervised``),
     accepts came faster than a proposal can be read (``rubber_stamps``), or most proposals were
-    refused, so the robot asks for a choice (``asking``); ``docs/supervision.md``."""
+    refused, so the robot asks for a choice (``asking``), or a countdown ran out with nobody there
+    (``unattended``); ``docs/supervision.md``."""
 
     UNSUPERVISED = "unsupervised"
     RUBBER_STAMPS = "rubber_stamps"
     ASKING = "asking"
+    UNATTENDED = "unattended"
+    """A countdown ran out while no page of the session was open and visible and no API client
+    followed it: the session paused instead of running the proposal."""
 
 
 class ProfileName(Vocabulary):

@@ -30,6 +30,9 @@ class AttentionGuard:
         self._asking_at: int | None = None
         self.paused_at: int | None = None
         """The step after which the guard paused the session (until it is resumed)."""
+        self.unattended_at: int | None = None
+        """The step whose countdown ran out with nobody there, so the session paused (until resumed;
+        kept in memory only: a restart forgets it, the session stays paused)."""
 
     @classmethod
     def of(
@@ -92,10 +95,15 @@ class AttentionGuard:
         """The session pauses itself after ``step``."""
         self.paused_at = step
 
+    def unattended(self, step: int) -> None:
+        """The countdown of ``step`` ran out with no page open and visible and no client following."""
+        self.unattended_at = step
+
     def resumed(self) -> None:
         """The supervisor is back: time-outs count again from none."""
         self.timeouts = 0
         self.paused_at = None
+        self.unattended_at = None
 
     def figures(self) -> Attention:
         """The rolling figures and the notices they call for."""
@@ -134,4 +142,13 @@ class AttentionGuard:
                 self._asking_at,
                 f"{refused} of the last {len(self._recent)} proposals were refused, so the robot asks you to "
                 "choose: its proposals wait for your accept or override, with no countdown.",
+            )
+        # Last: the page shows the newest notice, and this is what a person coming back must read.
+        if self.unattended_at is not None:
+            yield Notice(
+                NoticeKind.UNATTENDED,
+                self.unattended_at,
+                f"The session paused at step {self.unattended_at}: its countdown ran out while no page "
+                "of the session was open and visible, so the robot's proposal did not run. Resume it "
+                "when you are ready.",
             )

@@ -33,13 +33,14 @@ from datetime import UTC, datetime
 from typing import Any, ParamSpec, TypeVar
 
 from app.config import DECISION_WORKERS
-from app.domain import Action, Decision, SessionSpec, Status
+from app.domain import Action, Decision, SessionSpec, Status, StepInput
 from app.engine import StepRecord
 from app.live.broker import Broker, Event, EventKind
 from app.live.clock import Clock, SystemClock
 from app.live.errors import Conflict, InvalidRequest, NotOwner
 from app.live.loading import rebuild
 from app.live.policies import AttentionPause, Policy
+from app.live.presence import Presence
 from app.live.registry import Registry
 from app.live.session import Exclusion, LiveSession, Outcome, PendingProposal, judge_repeat, step_of
 from app.live.snapshot import Snapshot
@@ -74,8 +75,12 @@ class LiveService:
         workers: int = DECISION_WORKERS,
         shelf: ModelShelf | None = None,
         policies: Sequence[Policy] = (AttentionPause(),),
+        presence: Presence | None = None,
     ) -> None:
         self.store = store
+        self.presence = presence or Presence()
+        """Which pages and clients are there (:mod:`app.live.presence`): each step records whether a
+        page watched it; the :class:`~app.live.presence.Unattended` policy asks it at a deadline."""
         self.shelf = shelf  # the models folder sessions choose a pretrained model from by name
         self.broker = broker or Broker()
         self.clock: Clock = clock or SystemClock()
@@ -176,7 +181,9 @@ class LiveService:
             live = LiveSession(info, interaction, (), self.history_steps, setbacks=setbacks)
             # Nobody else can reach it before it is in the registry: no lock needed until then.
             self._seen(live.id)
-            self._propose(live, live.make_proposal(self._now()))
+            first = live.make_proposal(self._now())
+            self.presence.fetched(live.id, first.proposal_id)  # whoever created it is there for it
+            self._propose(live, first)
             self.registry.add(live)
             return live.info
 
@@ -188,11 +195,13 @@ class LiveService:
         *,
         response_time_ms: float | None = None,
         decided_by: str | None = None,
+        input: StepInput = StepInput.API,
     ) -> Outcome:
         """Apply a supervisor's decision to a proposal (``None`` or the proposed action accepts).
 
         The one decision path, whoever asks (the live page, a script, the CLI's client): the
-        web layer runs it on a live worker (:meth:`submit`)."""
+        web layer runs it on a live worker (:meth:`submit`). ``input``: how it reached the server
+        (the page says ``key`` or ``pointer``; a script's request is ``api``)."""
         try:
             requested = None if action is None else Action.parse(action)
         except ValueError as exc:
@@ -207,10 +216,25 @@ class LiveService:
             now = self._now()
             pending = live.check_pending(proposal_id, now)  # TooLate past the deadline
             answer = pending.action if requested is None else requested
-            if response_time_ms is None:
-                response_time_ms = max(0.0, (now - pending.proposed_at).total_seconds() * 1000)
+            if response_time_ms is None:  # from when a page drew it, else from when it was made
+                response_time_ms = max(0.0, (now - pending.counting_from).total_seconds() * 1000)
             decision = Decision(None if answer is None else int(answer), response_time_ms)
-            return self._execute(live, decision, now, decided_by)
+            return self._execute(live, decision, now, decided_by, input=input)
+
+    def shown(self, session_id: str, proposal_id: str) -> PendingProposal | None:
+        """A page drew the proposal: its countdown starts again now, the first time only (the
+        deadline rules: a report after it, or about another proposal, changes nothing).
+
+        The restarted countdown is committed with the session's pending proposal, then published."""
+        with self._session(session_id, change=True) as live:
+            restarted = live.shown(proposal_id, self._now())
+            if restarted is None:
+                return None
+            live.info = self.store.set_pending(live.id, restarted)
+            live.proposal = restarted
+            self._publish(live, "proposal", restarted)
+            self._schedule(live.id, restarted)
+            return restarted
 
     def exclude(self, session_id: str, step: int, reason: str) -> Exclusion:
         """Take back what the learner learnt from a run step (the action ran; that stays). Idempotent.
@@ -251,7 +275,10 @@ class LiveService:
             if live.status is Status.PAUSED:
                 for policy in self.policies:
                     policy.may_start(live.owner)
-            return self._change_status(live, Status.RUNNING)
+            info = self._change_status(live, Status.RUNNING)
+            if live.proposal is not None:  # whoever resumed it is there for the proposal it shows
+                self.presence.fetched(live.id, live.proposal.proposal_id)
+            return info
 
     def end(self, session_id: str) -> SessionInfo:
         """End a session: no more proposals (idempotent)."""
@@ -381,10 +408,17 @@ class LiveService:
         self._schedule(live.id, proposal)
 
     def _execute(
-        self, live: LiveSession, answer: Decision, decided_at: datetime, decided_by: str | None = None
+        self,
+        live: LiveSession,
+        answer: Decision,
+        decided_at: datetime,
+        decided_by: str | None = None,
+        *,
+        input: StepInput,
     ) -> Outcome:
         """The step, its commit, its events, then what the policies make of it."""
-        record, next_proposal = live.execute(answer, decided_at, decided_by)
+        watched = self.presence.watched(live.id)
+        record, next_proposal = live.execute(answer, decided_at, decided_by, input=input, watched=watched)
         try:
             # The step and the proposal that follows it (id and deadline) are one transaction.
             expert = expert_action(record.state, live.info.spec)
@@ -420,7 +454,7 @@ class LiveService:
                 self._change_status(live, Status.PAUSED)  # nobody is there to see it run
                 return 0
             assert live.proposal is not None and live.proposal.deadline is not None
-            self._execute(live, Decision(None, None), decided_at=live.proposal.deadline)
+            self._execute(live, Decision(None, None), live.proposal.deadline, input=StepInput.TIMER)
             return 1
 
     def _on_due(self, session_id: str) -> None:

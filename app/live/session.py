@@ -33,7 +33,16 @@ from collections.abc import Iterable
 from dataclasses import dataclass, replace
 from datetime import datetime, timedelta
 
-from app.domain import Action, Condition, Decision, DecisionKind, ProposalWarning, Status, WaitReason
+from app.domain import (
+    Action,
+    Condition,
+    Decision,
+    DecisionKind,
+    ProposalWarning,
+    Status,
+    StepInput,
+    WaitReason,
+)
 from app.engine import Interaction, State, StepRecord
 from app.live.attention import AttentionGuard
 from app.live.errors import Conflict, InvalidRequest, TooLate
@@ -77,6 +86,14 @@ class PendingProposal:
     warnings: tuple[ProposalWarning, ...] = ()
     waits_because: WaitReason | None = None
     """Why it requires confirmation (``None`` when it has a window)."""
+    shown_at: datetime | None = None
+    """When a page first said it had drawn the proposal (the countdown restarted then); ``None``:
+    no page has said so (the countdown runs from ``proposed_at``)."""
+
+    @property
+    def counting_from(self) -> datetime:
+        """Where the countdown and the response time start: when it was shown, else proposed."""
+        return self.shown_at or self.proposed_at
 
     @property
     def requires_confirmation(self) -> bool:
@@ -201,7 +218,7 @@ class LiveSession:
             return self.make_proposal(now)
         window = self.proposal.window_s
         deadline = None if window is None else now + timedelta(seconds=window)
-        return replace(self.proposal, proposed_at=now, deadline=deadline)
+        return replace(self.proposal, proposed_at=now, deadline=deadline, shown_at=None)
 
     def due(self, now: datetime) -> bool:
         """True when the pending proposal's deadline has passed (it must run)."""
@@ -239,8 +256,25 @@ class LiveSession:
             )
         return pending
 
+    def shown(self, proposal_id: str, now: datetime) -> PendingProposal | None:
+        """The pending proposal with its countdown restarted ``now``, the first time a page says it
+        drew it; ``None`` when nothing changes (another proposal, shown already, no countdown,
+        paused, or its deadline passed: the deadline rules, the report came too late)."""
+        p = self.proposal
+        if p is None or p.proposal_id != proposal_id or p.shown_at is not None or self.due(now):
+            return None
+        if self.status is not Status.RUNNING or p.deadline is None or p.window_s is None:
+            return None
+        return replace(p, shown_at=now, deadline=now + timedelta(seconds=p.window_s))
+
     def execute(
-        self, answer: Decision, decided_at: datetime, decided_by: str | None = None
+        self,
+        answer: Decision,
+        decided_at: datetime,
+        decided_by: str | None = None,
+        *,
+        input: StepInput | None = None,
+        watched: bool | None = None,
     ) -> tuple[StepRecord, PendingProposal]:
         """Run the pending proposal's step with ``answer``; the record and the next proposal.
 
@@ -258,6 +292,8 @@ class LiveSession:
             window_s=pending.window_s,
             requires_confirmation=pending.requires_confirmation,
             decided_by=decided_by,
+            input=input,
+            watched=watched,
         )
         # The next proposal's window and warnings already know this step.
         self.guard.observe(record)

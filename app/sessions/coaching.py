@@ -21,6 +21,7 @@ import numpy as np
 from app.domain import Action, DecisionKind, DecisionQuality, SessionSpec
 from app.engine import Interaction, StepRecord, run
 from app.learner.base import Learner
+from app.sessions.attended import LeftOut, counts_as_persons, persons_steps
 from app.sessions.build import initial_interaction, resume_interaction
 from app.store import SessionInfo, Store
 from app.supervisor import ScriptedSupervisor, paper_rule
@@ -144,6 +145,9 @@ class Scorecard:
     robot_agreement: float | None = None
     """How often the learner's final policy proposes the expert's action over the child's states."""
     note: str = SIMULATION_ONLY
+    left_out: tuple[LeftOut, ...] = ()
+    """The steps not counted as the person's, by reason (:mod:`app.sessions.attended`): ``steps``
+    and every figure above but the final performances count only the others."""
 
 
 def _share(steps: Sequence[CoachedStep]) -> float | None:
@@ -169,8 +173,12 @@ def scorecard(
 ) -> Scorecard:
     """The scorecard of a session's log; ``expert`` is :func:`expert_run`'s log of the same
     child, ``learner`` the session's learner at the end, ``experts`` the stored expert's choices
-    (all optional)."""
-    steps = coach(records, spec, experts)
+    (all optional). Only the steps that count as the person's are scored
+    (:func:`~app.sessions.attended.counts_as_persons`); the others are listed in ``left_out``."""
+    mine = [i for i, r in enumerate(records) if counts_as_persons(r)]
+    _kept, left_out = persons_steps(records)
+    steps = coach([records[i] for i in mine], spec, None if experts is None else [experts[i] for i in mine])
+    decided = [s.record for s in steps]
     errors: dict[DecisionQuality, list[int]] = {
         k: [s.step for s in steps if s.quality is k]
         for k in DecisionQuality
@@ -182,11 +190,12 @@ def scorecard(
         agreement_early=_share(steps[:EARLY_STEPS]),
         agreement_late=_share(steps[EARLY_STEPS:]),
         errors=errors,
-        accepted=_timing(records, DecisionKind.ACCEPTED),
-        overridden=_timing(records, DecisionKind.OVERRIDDEN),
+        accepted=_timing(decided, DecisionKind.ACCEPTED),
+        overridden=_timing(decided, DecisionKind.OVERRIDDEN),
         final_performance=records[-1].state_after[0] if records else None,
         expert_final_performance=expert[-1].state_after[0] if expert else None,
         robot_agreement=None if learner is None else robot_agreement(learner, spec),
+        left_out=left_out,
     )
 
 

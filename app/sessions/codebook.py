@@ -25,6 +25,7 @@ from app.domain import (
     LearnerName,
     ProfileName,
     Status,
+    StepInput,
     SupervisorKind,
 )
 from app.store import SessionInfo
@@ -249,6 +250,19 @@ COLUMNS: tuple[Column, ...] = (
     Column("performance_after", "number", "Child's performance after the step.", _UNIT),
     Column("engagement_after", "number", "Child's engagement after the step.", _UNIT),
     Column("motivation_after", "number", "Child's motivation after the step.", _UNIT),
+    Column(
+        "input",
+        "string",
+        "How the decision reached the server: key or pointer (the live page), api (a script), timer "
+        "(nobody answered; the countdown ran out); empty: a batch run or a step stored before it was kept.",
+        levels=StepInput.values(),
+    ),
+    Column(
+        "watched",
+        "boolean",
+        "A page of the session was open and visible when the step was decided; empty: no page of "
+        "the session had been open (an API-driven session), a batch run, or a step stored before.",
+    ),
     _session(
         "coach",
         "boolean",

@@ -70,7 +70,7 @@ def export_table(store: Store, sessions: Sequence[SessionInfo]) -> pa.Table:
             if name in _ACTION_COLUMNS:
                 cols[name].extend(None if v is None else ACTION_NAMES[v] for v in values)
             elif name in _BOOLEAN_COLUMNS:
-                cols[name].extend(bool(v) for v in values)
+                cols[name].extend(None if v is None else bool(v) for v in values)
             else:
                 cols[name].extend(values)
     return pa.table(cols, schema=arrow_schema(_file_metadata(sessions, len(cols["step"]))))

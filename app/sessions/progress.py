@@ -13,6 +13,7 @@ from datetime import datetime
 import numpy as np
 
 from app.domain import DecisionKind, DecisionQuality
+from app.sessions.attended import LeftOut, persons_steps
 from app.sessions.coaching import coach
 from app.store import Store
 
@@ -32,6 +33,8 @@ class SessionProgress:
     """Overrides per 100 steps (the paper's intervention ratio, times 100)."""
     median_response_ms: float | None
     """Median response time of the explicit decisions (accepts and overrides); ``None``: none."""
+    left_out: tuple[LeftOut, ...] = ()
+    """The steps not counted as the person's, by reason; ``steps`` and the figures count the others."""
 
 
 def progress(store: Store, owner: str) -> list[SessionProgress]:
@@ -40,9 +43,14 @@ def progress(store: Store, owner: str) -> list[SessionProgress]:
     for info in store.list_sessions(owner=owner):
         if info.step_count == 0:
             continue
-        records = store.steps(info.id)
-        experts = store.expert_actions(info.id)[: len(records)]
-        coached = coach(records, info.spec, experts if len(experts) == len(records) else None)
+        every = store.steps(info.id)
+        stored = store.expert_actions(info.id)[: len(every)]
+        experts = dict(zip((r.step for r in every), stored, strict=False))
+        records, left_out = persons_steps(every)
+        if not records:
+            continue
+        known = [experts.get(r.step) for r in records] if len(stored) == len(every) else None
+        coached = coach(records, info.spec, known)
         right = sum(s.quality is DecisionQuality.RIGHT for s in coached)
         explicit = (DecisionKind.ACCEPTED, DecisionKind.OVERRIDDEN)
         times = [
@@ -58,6 +66,7 @@ def progress(store: Store, owner: str) -> list[SessionProgress]:
                 agreement=right / len(records),
                 interventions_per_100=100 * sum(r.intervened for r in records) / len(records),
                 median_response_ms=float(np.median(times)) if times else None,
+                left_out=left_out,
             )
         )
     return out

@@ -42,6 +42,7 @@ from app.domain import (
     DecisionKind,
     Role,
     Status,
+    StepInput,
     SupervisorKind,
     sql_in,
 )
@@ -152,6 +153,7 @@ class StepModel(Base):
         CheckConstraint(f"executed_action BETWEEN 0 AND {N_ACTIONS - 1}", name="executed_action"),
         CheckConstraint("step >= 0", name="step"),
         CheckConstraint(f"expert_action BETWEEN 0 AND {N_ACTIONS - 1}", name="expert_action"),
+        CheckConstraint(sql_in("input", StepInput), name="input"),
     )
 
     session_id: Mapped[str] = mapped_column(
@@ -191,6 +193,10 @@ class StepModel(Base):
     """What the expert (the child's own rule) would have done on the state shown, as the sessions
     layer computed it; ``None``: not given (a step stored before coaching), derived on read by
     ``app.sessions.coaching.expert_actions``."""
+    input: Mapped[str | None] = mapped_column(String(8))
+    """How the decision reached the server (``StepInput``); ``None``: a step stored before it was kept."""
+    watched: Mapped[bool | None] = mapped_column(Boolean(create_constraint=False))
+    """A page of the session was open and visible at the decision; ``None``: no page involved, or older."""
 
 
 class CheckpointModel(Base):

@@ -13,7 +13,7 @@ from typing import Any, cast
 from sqlalchemy import Table, bindparam, case, func, insert, select, update
 from sqlalchemy.engine import RowMapping
 
-from app.domain import N_ACTIONS, Action, DecisionKind, SessionSpec, Status
+from app.domain import N_ACTIONS, Action, DecisionKind, SessionSpec, Status, StepInput
 from app.engine import StepRecord
 from app.store.errors import StoreError
 from app.store.models import CheckpointModel, SessionModel, StepModel
@@ -105,6 +105,8 @@ def record_of(row: RowMapping) -> StepRecord:
         exclusion_reason=row["exclusion_reason"],
         excluded_at=row["excluded_at"],
         excluded_before_step=row["excluded_before_step"],
+        input=None if row["input"] is None else StepInput(row["input"]),
+        watched=None if row["watched"] is None else bool(row["watched"]),
     )
 
 
@@ -136,6 +138,8 @@ def step_values(session_id: str, r: StepRecord, expert: Action | None = None) ->
         "excluded_at": aware(r.excluded_at, "excluded_at"),
         "excluded_before_step": r.excluded_before_step,
         "expert_action": None if expert is None else int(expert),
+        "input": None if r.input is None else StepInput(r.input).value,
+        "watched": r.watched,
     }
     values.update({c: float(v) for c, v in zip(STATE_COLUMNS, r.state, strict=True)})
     values.update({f"{c}_after": float(v) for c, v in zip(STATE_COLUMNS, r.state_after, strict=True)})

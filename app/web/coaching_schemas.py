@@ -18,6 +18,16 @@ class TimingOut(BaseModel):
     p90_ms: float | None = Field(description="the 90th percentile")
 
 
+class LeftOutOut(BaseModel):
+    """Steps a count left out, for one reason (``app.sessions.attended``)."""
+
+    model_config = ConfigDict(from_attributes=True)
+
+    reason: str = Field(description="why: e.g. the countdown ran out while no page of the session was open")
+    steps: list[int]
+    words: str = Field(description='in a sentence: "3 steps left out: ran while …"')
+
+
 class ScorecardOut(BaseModel):
     """``GET /api/sessions/{id}/scorecard``: the session against the expert (docs/coaching.md)."""
 
@@ -41,6 +51,11 @@ class ScorecardOut(BaseModel):
         "child's states (balanced over the expert's three regions)"
     )
     note: str = SIMULATION_ONLY
+    left_out: list[LeftOutOut] = Field(
+        default=[],
+        description="steps not counted as the person's (steps and every figure but the final "
+        "performances count only the others), by reason",
+    )
 
     @classmethod
     def of(cls, session_id: str, card: Scorecard) -> ScorecardOut:

@@ -18,10 +18,11 @@ live event is serialised once, however many streams follow its session.
 
 from __future__ import annotations
 
+import secrets
 from collections.abc import AsyncIterator, Callable, Iterable
 from typing import Annotated
 
-from fastapi import APIRouter, Depends, Request
+from fastapi import APIRouter, Depends, Query, Request
 from fastapi.concurrency import run_in_threadpool
 from fastapi.sse import EventSourceResponse, ServerSentEvent
 from jinja2 import Environment
@@ -48,6 +49,8 @@ from app.web.views import Fragment
 
 #: How long a browser waits before it reconnects (ms).
 RETRY_MS = 1000
+#: What a page's view id may be (the live page makes one per load: ``LivePage.view``).
+VIEW_PATTERN = r"^[A-Za-z0-9_-]{1,64}$"
 
 router = APIRouter(tags=["events"], dependencies=[Depends(api_user), allow(Permission.SUPERVISE)])
 #: The live page's stream: signed in through the page (a redirect to /login, not a 401).
@@ -201,9 +204,15 @@ async def follow_events(
     sub: Annotated[Subscription, Depends(subscription)],
     live: LiveDep,
 ) -> AsyncIterator[ServerSentEvent]:
-    """``text/event-stream``: ``snapshot`` first, then ``step``, ``proposal`` and ``status``."""
-    async for event in stream(live, sub, session_id):
-        yield event
+    """``text/event-stream``: ``snapshot`` first, then ``step``, ``proposal`` and ``status``.
+
+    While it is open, a client is there for the session: its countdowns run (``docs/supervision.md``)."""
+    live.presence.follower_opened(session_id)
+    try:
+        async for event in stream(live, sub, session_id):
+            yield event
+    finally:
+        live.presence.follower_closed(session_id)
 
 
 @page_router.get("/sessions/{session_id}/stream", response_class=EventSourceResponse)
@@ -213,14 +222,23 @@ async def page_stream(
     sub: Annotated[Subscription, Depends(subscription)],
     live: LiveDep,
     templates: TemplatesDep,
+    view: Annotated[str, Query(max_length=64, pattern=VIEW_PATTERN)] = "",
 ) -> AsyncIterator[ServerSentEvent]:
-    """The live page's stream: HTML fragments named after the parts of the page they replace."""
+    """The live page's stream: HTML fragments named after the parts of the page they replace.
+
+    ``view`` names the page (one per page load, :class:`~app.web.fragments.LivePage`): while the
+    stream is open the page is open, and it says when it is hidden (``docs/supervision.md``)."""
     state = request.app.state
+    view = view or secrets.token_hex(8)  # a stream that did not name its page is a page of its own
 
     def goodbye() -> list[ServerSentEvent]:
         return [STOPPING] if getattr(state, "streams_ending", False) else []
 
-    async for event in stream(
-        live, sub, session_id, first=page_snapshot, each=page_events, last=goodbye, env=templates.env
-    ):
-        yield event
+    live.presence.page_opened(session_id, view)
+    try:
+        async for event in stream(
+            live, sub, session_id, first=page_snapshot, each=page_events, last=goodbye, env=templates.env
+        ):
+            yield event
+    finally:
+        live.presence.page_closed(session_id, view)

@@ -18,7 +18,8 @@ prints the whole page.
 from __future__ import annotations
 
 import json
-from dataclasses import dataclass
+import secrets
+from dataclasses import dataclass, field
 from typing import ClassVar, Literal
 
 from jinja2 import Environment
@@ -194,6 +195,9 @@ class LivePage(View):
     outcome: LastStep
     recent: RecentSteps
     history: ChartHistory
+    view: str = field(default_factory=lambda: secrets.token_hex(8))
+    """This page load's name: its stream and its "hidden" / "visible" reports carry it
+    (:mod:`app.live.presence`)."""
 
     @classmethod
     def of(cls, snap: Snapshot) -> LivePage:

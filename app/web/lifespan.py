@@ -20,6 +20,7 @@ from app.live.broker import Broker
 from app.live.clock import Clock, SystemClock
 from app.live.leased import Leases
 from app.live.policies import AttentionPause, IdlePause, Limits, Policy
+from app.live.presence import Presence, Unattended
 from app.live.service import LiveService
 from app.sessions.model_files import ModelShelf
 from app.store import Store, open_database
@@ -48,11 +49,13 @@ def _start(settings: Settings, clock: Clock | None) -> Services:
     broker = Broker(per_owner=settings.max_streams_per_user, per_session=settings.max_streams_per_session)
     clock = clock or SystemClock()
     steps = StudySteps(store)
+    presence = Presence()  # which pages and clients are there (the streams tell it)
     # The rules this server's live sessions run by (app/live/policies.py), each one named.
     policies: list[Policy] = [
         Limits(store, per_user=settings.max_running_per_user, total=settings.max_running_sessions),
         AttentionPause(),
         steps,
+        Unattended(presence),  # nothing runs unattended (docs/supervision.md)
     ]
     if settings.idle_pause_s is not None:
         policies.append(IdlePause(clock, broker, settings.idle_pause_s))
@@ -66,6 +69,7 @@ def _start(settings: Settings, clock: Clock | None) -> Services:
         workers=settings.decision_workers,
         shelf=ModelShelf(settings.models_dir, max_bytes=settings.max_model_bytes),
         policies=policies,
+        presence=presence,
     )
     accounts = AccountService(
         store,

@@ -26,7 +26,16 @@ from fastapi.templating import Jinja2Templates
 from markupsafe import escape
 from pydantic import ValidationError
 
-from app.domain import PAPER_CHILDREN, DecisionKind, InvalidSpec, LearnerName, Permission, Status
+from app.domain import (
+    PAGE_INPUTS,
+    PAPER_CHILDREN,
+    DecisionKind,
+    InvalidSpec,
+    LearnerName,
+    Permission,
+    Status,
+    StepInput,
+)
 from app.live.errors import Conflict, InvalidRequest, LimitReached, TooLate
 from app.live.service import LiveService
 from app.sessions.export import export_bytes
@@ -265,11 +274,19 @@ async def decide(
     templates: TemplatesDep,
     proposal_id: Annotated[str, Form(max_length=200)] = "",
     action: Annotated[str, Form(max_length=40)] = "",
+    input: Annotated[str, Form(max_length=20)] = "",
 ) -> Response:
     """Accept (``action`` empty) or override the proposal the page showed: the API's one way
-    (:func:`~app.web.api.decisions.run_decision`)."""
+    (:func:`~app.web.api.decisions.run_decision`). ``input``: ``key`` or ``pointer``, what the
+    person pressed (empty: a pointer, a form posted without the page's script)."""
+    how = page_input(input)
+    if how is None:
+        text = f"Not a decision: unknown input “{input}”: expected {' or '.join(PAGE_INPUTS)}."
+        return answer(request, templates, session_id, text, 422)
     try:
-        await run_decision(live, session_id, proposal_id, action or None, decided_by=user.user.username)
+        await run_decision(
+            live, session_id, proposal_id, action or None, decided_by=user.user.username, input=how
+        )
     except SessionNotFound as exc:
         return not_found(request, templates, exc)
     except TooLate as exc:  # the deadline passed, the timer is about to run the proposal
@@ -280,6 +297,55 @@ async def decide(
         return answer(request, templates, session_id, text, status.HTTP_409_CONFLICT)
     except InvalidRequest as exc:
         return answer(request, templates, session_id, f"Not a decision: {exc}.", 422)
+    return answer(request, templates, session_id, "")
+
+
+def page_input(text: str) -> StepInput | None:
+    """What a page says it pressed (empty: a pointer); ``None`` for anything a page cannot say."""
+    if not text:
+        return StepInput.POINTER
+    return next((i for i in PAGE_INPUTS if i.value == text), None)
+
+
+@router.post("/sessions/{session_id}/view", response_class=HTMLResponse)
+def page_view(
+    request: Request,
+    session_id: str,
+    live: LiveDep,
+    templates: TemplatesDep,
+    view: Annotated[str, Form(max_length=64)] = "",
+    visible: Annotated[str, Form(max_length=10)] = "",
+) -> Response:
+    """The page named ``view`` says it is ``visible`` (``true``) or hidden (``false``)."""
+    if visible not in ("true", "false"):
+        text = f"Not understood: visible must be true or false, got “{visible}”."
+        return answer(request, templates, session_id, text, 422)
+    try:
+        live.owner(session_id)
+    except SessionNotFound as exc:
+        return not_found(request, templates, exc)
+    if not live.presence.page_visible(session_id, view, visible == "true"):
+        text = "Not understood: no page of this session with that view is open (reload the page)."
+        return answer(request, templates, session_id, text, 409)
+    return answer(request, templates, session_id, "")
+
+
+@router.post("/sessions/{session_id}/shown", response_class=HTMLResponse)
+def proposal_shown(
+    request: Request,
+    session_id: str,
+    live: LiveDep,
+    templates: TemplatesDep,
+    proposal_id: Annotated[str, Form(max_length=200)] = "",
+) -> Response:
+    """The page drew the proposal: its countdown starts now (the first report; a late one, after
+    the deadline, or about a proposal no longer pending, changes nothing: ``docs/supervision.md``)."""
+    try:
+        live.shown(session_id, proposal_id)
+    except SessionNotFound as exc:
+        return not_found(request, templates, exc)
+    except Conflict:
+        pass  # ended meanwhile: nothing to count down
     return answer(request, templates, session_id, "")
 
 

@@ -293,6 +293,10 @@ class Proposal:
     """Why there is no countdown (when there is none)."""
     warnings: tuple[str, ...] = ()
     """What went badly before with this action in a similar state, a sentence each."""
+    counting_from: str = ""
+    """ISO time the countdown runs from: when a page drew it, else when it was made."""
+    shown: bool = False
+    """A page has said it drew the proposal (the countdown restarted then)."""
 
     @property
     def waits(self) -> bool:
@@ -315,7 +319,7 @@ def proposal(p: PendingProposal, session_id: str = "") -> Proposal:
     if p.deadline is None:
         when = "It waits for your decision." if p.waits_because is None else wait_words(p)
     else:
-        seconds = (p.deadline - p.proposed_at).total_seconds()
+        seconds = (p.deadline - p.counting_from).total_seconds()
         when = f"It runs in {number(round(seconds, 1))} seconds unless you choose."
     return Proposal(
         p.proposal_id,
@@ -330,6 +334,8 @@ def proposal(p: PendingProposal, session_id: str = "") -> Proposal:
         + (f" Warning: {warnings[0]}" if warnings else ""),
         "" if p.deadline is not None else wait_words(p),
         warnings,
+        p.counting_from.isoformat(),
+        p.shown_at is not None,
     )
 
 

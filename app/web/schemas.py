@@ -42,6 +42,7 @@ from app.domain import (
     SessionSpec,
     Share,
     Status,
+    StepInput,
     SupervisorKind,
     WaitReason,
     WarningReason,
@@ -294,6 +295,10 @@ class ProposalOut(Out):
     confidence: float
     deadline: UTCTime | None
     proposed_at: UTCTime
+    shown_at: UTCTime | None = Field(
+        default=None,
+        description="when a page first drew it (its countdown restarted then); null: not reported",
+    )
     countdown_s: float | None = Field(description="the same as window_s (kept for older clients)")
     window_s: float | None = Field(description="the window it was given; null: it waits for a decision")
     requires_confirmation: bool
@@ -327,6 +332,16 @@ class StepOut(Out):
     excluded: bool = Field(description="the supervisor took back what the learner learnt from it")
     exclusion_reason: str | None
     excluded_at: UTCTime | None
+    input: StepInput | None = Field(
+        default=None,
+        description="how the decision reached the server: key or pointer (the live page), api, or "
+        "timer (the countdown ran out); null: a batch run or a step stored before it was kept",
+    )
+    watched: bool | None = Field(
+        default=None,
+        description="a page of the session was open and visible when the step was decided; null: no "
+        "page of the session had been open (an API-driven session), a batch run, or an older step",
+    )
 
 
 class DecisionOut(StepOut):

@@ -38,6 +38,8 @@ def row(session_id: str) -> dict[str, object]:
         "excluded_at": None,
         "excluded_before_step": None,
         "expert_action": 0,
+        "input": "key",
+        "watched": None,
     }
 
 

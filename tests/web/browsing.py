@@ -141,6 +141,9 @@ def open_live(page: Page, server: ServerThread, sid: str) -> None:
     # test does not read an element that is being replaced.
     expect(page.locator("#live")).to_have_attribute("data-synced", "true")
     expect(page.locator("#accept")).to_be_enabled()
+    # The page says it drew the proposal and its countdown starts again then: wait for that too.
+    if page.locator("#pending").get_attribute("data-deadline"):
+        expect(page.locator("#pending")).to_have_attribute("data-shown", "true")
 
 
 def proposed(page: Page) -> str:

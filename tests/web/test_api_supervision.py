@@ -147,6 +147,7 @@ def test_attention_shows_the_guard_at_work(client: TestClient, clock: FakeClock)
     a = client.get(f"/api/sessions/{sid}").json()["attention"]
     assert (a["proposals"], a["rubber_stamps"], a["rubber_stamp_streak"]) == (1, 1, 1)
     for _ in range(2):
+        proposal(client, sid)  # the script is there: it has each proposal (nothing runs unattended)
         clock.advance(3.0)
         run_due_time_outs(client)
     s = client.get(f"/api/sessions/{sid}").json()

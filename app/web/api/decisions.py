@@ -12,7 +12,7 @@ import asyncio
 
 from fastapi import Response
 
-from app.domain import Action
+from app.domain import Action, StepInput
 from app.live.service import LiveService
 from app.live.session import Outcome
 from app.web.api.routing import SUPERVISE, json_response, resource_router
@@ -26,7 +26,9 @@ router = resource_router("decisions")
 @router.get("/sessions/{session_id}/proposal", response_model=ProposalOut, dependencies=SUPERVISE)
 def get_proposal(session_id: str, live: LiveDep) -> Response:
     """The pending proposal and its deadline; 409 when the session is paused or ended."""
-    return json_response(ProposalOut.model_validate(live.proposal(session_id)))
+    proposal = live.proposal(session_id)
+    live.presence.fetched(session_id, proposal.proposal_id)  # a client is there for it
+    return json_response(ProposalOut.model_validate(proposal))
 
 
 @router.post("/sessions/{session_id}/decisions", response_model=DecisionOut, dependencies=SUPERVISE)
@@ -39,7 +41,10 @@ async def decide(session_id: str, body: DecisionIn, user: UserDep, live: LiveDep
         body.action,
         decided_by=user.user.username,
         response_time_ms=body.response_time_ms,
+        input=StepInput.API,
     )
+    if outcome.next_proposal is not None:  # the answer hands the client the next proposal
+        live.presence.fetched(session_id, outcome.next_proposal.proposal_id)
     return json_response(DecisionOut.of(outcome))
 
 
@@ -50,6 +55,7 @@ async def run_decision(
     action: Action | str | None,
     *,
     decided_by: str,
+    input: StepInput,
     response_time_ms: float | None = None,
 ) -> Outcome:
     """A request's decision, the one way: :meth:`LiveService.decide` on a live worker, awaited.
@@ -63,5 +69,6 @@ async def run_decision(
         action,
         response_time_ms=response_time_ms,
         decided_by=decided_by,
+        input=input,
     )
     return await asyncio.wrap_future(decided)

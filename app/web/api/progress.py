@@ -18,6 +18,7 @@ from app.sessions.progress import progress
 from app.store import Store
 from app.web.api.routing import SUPERVISE, json_response, resource_router
 from app.web.auth import Forbidden, Principal, UserDep
+from app.web.coaching_schemas import LeftOutOut
 from app.web.deps import StoreDep
 
 router = resource_router("coaching")
@@ -37,6 +38,7 @@ class SessionProgressOut(BaseModel):
     agreement: float = Field(description="share of steps where what ran was the expert's choice")
     interventions_per_100: float
     median_response_ms: float | None = Field(description="accepts and overrides; null: none")
+    left_out: list[LeftOutOut] = Field(default=[], description="steps not counted as the person's, by reason")
 
 
 class ProgressOut(BaseModel):
