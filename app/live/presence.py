@@ -7,7 +7,9 @@ someone is there for a session (``docs/supervision.md``, "Nothing runs unattende
   connected) and **visible** (the page reports ``hidden`` and ``visible`` as the browser tells it);
 - an **API client** holds the session's JSON event stream (``/api/sessions/{id}/events``);
 - an API client **fetched the pending proposal** (``GET …/proposal``, or a decision's answer,
-  which carries the next one).
+  which carries the next one);
+- whoever **created or resumed** the session, for the proposal it starts with, while no page of
+  the session is open (a page that opens says for itself whether it is visible).
 
 Plain Python behind one lock; the web layer tells it what opens and closes, the live service asks
 it at a deadline (:class:`Unattended`) and when it records a step (``watched``). It knows only
@@ -36,6 +38,9 @@ class _Seen:
     """Open JSON event streams."""
     fetched: str | None = None
     """The last proposal an API client was handed."""
+    started: str | None = None
+    """The proposal a session was created or resumed with: whoever did it is there for it, until a
+    page of the session says more (then the page rules)."""
     paged: bool = False
     """A page of the session has been open (since this process started)."""
 
@@ -94,6 +99,11 @@ class Presence:
         with self._lock:
             self._seen.setdefault(session_id, _Seen()).fetched = proposal_id
 
+    def started(self, session_id: str, proposal_id: str) -> None:
+        """Someone created or resumed the session with this proposal pending."""
+        with self._lock:
+            self._seen.setdefault(session_id, _Seen()).started = proposal_id
+
     def watched(self, session_id: str) -> bool | None:
         """A page of the session is open and visible; ``None`` when no page of it has been open."""
         with self._lock:
@@ -109,7 +119,8 @@ class Presence:
             if seen is None:
                 return False
             visible = any(view not in seen.hidden for view in seen.pages)
-            return visible or seen.followers > 0 or seen.fetched == proposal_id
+            starter = seen.started == proposal_id and not seen.pages
+            return visible or seen.followers > 0 or seen.fetched == proposal_id or starter
 
     def forget(self, session_id: str) -> None:
         """Drop what is known of an ended session whose streams have all closed."""

@@ -182,7 +182,7 @@ class LiveService:
             # Nobody else can reach it before it is in the registry: no lock needed until then.
             self._seen(live.id)
             first = live.make_proposal(self._now())
-            self.presence.fetched(live.id, first.proposal_id)  # whoever created it is there for it
+            self.presence.started(live.id, first.proposal_id)  # whoever created it is there for it
             self._propose(live, first)
             self.registry.add(live)
             return live.info
@@ -277,7 +277,7 @@ class LiveService:
                     policy.may_start(live.owner)
             info = self._change_status(live, Status.RUNNING)
             if live.proposal is not None:  # whoever resumed it is there for the proposal it shows
-                self.presence.fetched(live.id, live.proposal.proposal_id)
+                self.presence.started(live.id, live.proposal.proposal_id)
             return info
 
     def end(self, session_id: str) -> SessionInfo:

@@ -30,11 +30,13 @@ class CoachLine:
     text: str
     right: bool
     note: str = SIMULATION_ONLY
+    expert: str = ""
+    """The expert's action."""
 
     @property
     def announcement(self) -> str:
-        """What a screen reader says after the step's outcome."""
-        return f"Coach: {self.text}"
+        """What a screen reader says after the step's outcome: short (the line itself has the why)."""
+        return "Coach: right." if self.right else f"Coach: the expert would have chosen {self.expert}."
 
 
 def coach_line(record: StepRecord, info: SessionInfo) -> CoachLine | None:
@@ -43,4 +45,6 @@ def coach_line(record: StepRecord, info: SessionInfo) -> CoachLine | None:
         return None
     expert = expert_action(record.state, info.spec)
     step = CoachedStep(record, expert, quality(record, expert))
-    return CoachLine(record.step, explain(step, info.spec), step.quality.value == "right")
+    return CoachLine(
+        record.step, explain(step, info.spec), step.quality.value == "right", expert=expert.label
+    )

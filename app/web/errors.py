@@ -90,6 +90,12 @@ async def _http_error(request: Request, exc: Exception) -> Response:
     headers = dict(exc.headers or {})
     if exc.status_code == 405:  # Starlette names only the first route's methods of the path
         headers["Allow"] = ", ".join(sorted(allowed_methods(request.app.routes, request.scope)))
+    if exc.status_code == 404 and "text/html" in request.headers.get("accept", ""):
+        # An unknown address typed or followed in a browser gets a page; a script, JSON.
+        detail = f"There is no page at {request.url.path[:200]}."
+        shown = _page(request, "message.html", 404, title="Not found", detail=detail, back=None)
+        if shown is not None:
+            return shown
     return _json(exc.status_code, exc.detail, headers)
 
 

@@ -32,7 +32,18 @@ from app.live.session import PendingProposal
 from app.live.snapshot import Snapshot
 from app.store import SessionInfo
 from app.web.coaching_views import CoachLine, coach_line
-from app.web.present import Header, Outcome, Proposal, Reading, Recent, chart_point, header, outcome, proposal
+from app.web.present import (
+    ACTION_WORDS,
+    Header,
+    Outcome,
+    Proposal,
+    Reading,
+    Recent,
+    chart_point,
+    header,
+    outcome,
+    proposal,
+)
 from app.web.present import readings as readings_of
 from app.web.present import recent as recent_of
 from app.web.views import Fragment, View
@@ -196,6 +207,8 @@ class LivePage(View):
     recent: RecentSteps
     history: ChartHistory
     view: str = field(default_factory=lambda: secrets.token_hex(8))
+    action_words: dict[str, str] = field(default_factory=lambda: dict(ACTION_WORDS))
+    """What each action does to the child (said under the buttons)."""
     """This page load's name: its stream and its "hidden" / "visible" reports carry it
     (:mod:`app.live.presence`)."""
 
@@ -244,6 +257,8 @@ def changes(event: Event) -> list[Fragment]:
     if event.kind == "proposal":
         card = ProposalCard.of(event.session_id, Status.RUNNING, event.data)
         assert card.proposal is not None
+        if event.data.shown_at is not None:  # its countdown restarted as a page drew it: said already
+            return [card]
         return [card, Said("say-proposal", card.proposal.announcement)]
     info = event.data  # a status: paused, running, ended
     bar = SessionBar.of(info)

@@ -47,12 +47,19 @@ def _field(loc: Iterable[Any]) -> str:
     return _FORM_FIELD.get(names[0], "name") if names else "name"
 
 
+#: A refused value is said back whole up to this many characters (then its start and its length).
+ECHO_MAX = 40
+
+
 def problem(field: str, given: object) -> str:
     """One field's problem in a sentence: what it takes, and what was given."""
     label, rule = FIELDS[field]
     if given is None or (isinstance(given, str) and not given.strip()):
         return f"{label} is missing: it must be {rule}."
-    return f"{label} must be {rule}; “{given}” is not."
+    text = str(given)
+    if len(text) > ECHO_MAX:  # a long value is named by its start and its length, not echoed whole
+        return f"{label} must be {rule}; “{text[:ECHO_MAX]}…” ({len(text):,} characters) is not."
+    return f"{label} must be {rule}; “{text}” is not."
 
 
 def form_problems(exc: ValidationError) -> dict[str, str]:

@@ -27,6 +27,7 @@ from markupsafe import escape
 from pydantic import ValidationError
 
 from app.domain import (
+    NAME_MAX,
     PAGE_INPUTS,
     PAPER_CHILDREN,
     DecisionKind,
@@ -103,6 +104,8 @@ class SessionsTable(View):
 
     template: ClassVar[str] = "_sessions.html"
     sessions: tuple[SessionOut, ...]
+    everyone: bool = False
+    """The list holds everyone's sessions (a researcher's): it says whose each one is."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -123,6 +126,8 @@ class HomePage(View):
     """What was typed, when the form was refused (it is shown again)."""
     problems: Mapping[str, str] = field(default_factory=dict)
     """What is wrong, per field (``"form"``: the form as a whole)."""
+    everyone: bool = False
+    """The list holds everyone's sessions (a researcher's): it says whose each one is."""
 
     @classmethod
     def of(
@@ -141,8 +146,9 @@ class HomePage(View):
             LEARNERS,
             default_countdown_s,
             coach_default(user),
-            form or {},
+            {name: text[:NAME_MAX] for name, text in (form or {}).items()},  # as the inputs would take
             problems or {},
+            user.may(Permission.READ_ALL),
         )
 
 
@@ -206,7 +212,8 @@ def home(
 def sessions_table(
     request: Request, user: UserDep, live: LiveDep, settings: SettingsDep, templates: TemplatesDep
 ) -> Response:
-    return show(request, templates, SessionsTable(newest_sessions(live, user)))
+    table = SessionsTable(newest_sessions(live, user), user.may(Permission.READ_ALL))
+    return show(request, templates, table)
 
 
 @router.post("/sessions", response_class=HTMLResponse)

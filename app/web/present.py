@@ -15,7 +15,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from decimal import ROUND_FLOOR, Decimal
 
-from app.domain import ACTION_NAMES, STATE_NAMES, Action, CountdownPolicy, DecisionKind, Status
+from app.domain import ACTION_NAMES, STATE_NAMES, Action, CountdownPolicy, DecisionKind, LearnerName, Status
 from app.engine import StepRecord
 from app.live.session import PendingProposal
 from app.store import SessionInfo
@@ -24,12 +24,24 @@ from app.web.supervision import notice, wait_words, warning_lines
 
 MINUS = "\u2212"
 
-LEARNERS = {
-    "sparc": "five small networks that vote; it learns from every decision and says how sure it is",
-    "paper": "the paper's small network, one learning step per decision",
-    "random": "proposes at random and learns nothing (the paper's baseline)",
+LEARNERS: dict[str, str] = {
+    LearnerName.SPARC: "five small networks that vote; it learns from every decision and says how sure it is",
+    LearnerName.PAPER: "the paper's small network, one learning step per decision",
+    LearnerName.RANDOM: "proposes at random and learns nothing (the paper's baseline)",
+    LearnerName.KNN: "k nearest neighbours: proposes what was done in the most similar states it kept",
+    LearnerName.LOGREG: "a logistic regression refitted on the decisions, the recent ones weighted more",
+    LearnerName.GP: "a Gaussian-process classifier refitted on the recent decisions (slower as they grow)",
 }
-"""What each learner is, in a sentence (the form and the session header say it)."""
+"""What each learner is, in a sentence (the form and the session header say it); one per
+``LearnerName`` (a test checks)."""
+
+ACTION_WORDS: dict[str, str] = {
+    Action.ENCOURAGEMENT.label: "motivating feedback: raises the child's motivation",
+    Action.WAVING.label: "catches the child's attention: raises its engagement",
+    Action.PROPOSITION.label: "a task: raises performance when motivation and engagement are both at or "
+    "above the child's thresholds, lowers it otherwise",
+}
+"""What each action does to the simulated child (``docs/child-model.md``), in words."""
 
 
 def number(value: float) -> str:
@@ -120,16 +132,16 @@ def readings(state: tuple[float, ...], info: SessionInfo) -> list[Reading]:
 # -- steps ------------------------------------------------------------------------------------
 
 
-def verdict(step: StepRecord) -> str:
-    """What happened to the proposal, in a sentence."""
+def verdict(step: StepRecord, *, spoken: bool = False) -> str:
+    """What happened to the proposal, in a sentence (``spoken``: in a few words, for a screen reader)."""
     ran, proposed = step.executed_action.label, step.proposed_action.label
-    if step.decision is DecisionKind.ACCEPTED:
-        return f"Accepted: {ran} ran."
-    if step.decision is DecisionKind.OVERRIDDEN:
-        return f"You chose {ran} instead of {proposed}."
-    if step.decision is DecisionKind.TIMED_OUT:
-        return f"No response in time: the proposed {ran} ran."
-    return f"{ran.capitalize()} ran."
+    said = {
+        DecisionKind.ACCEPTED: ("Accepted: {ran} ran.", "accepted {ran}"),
+        DecisionKind.OVERRIDDEN: ("You chose {ran} instead of {proposed}.", "you chose {ran}"),
+        DecisionKind.TIMED_OUT: ("No response in time: the proposed {ran} ran.", "timed out, {ran} ran"),
+    }
+    written, short = said.get(step.decision, (f"{ran.capitalize()} ran.", "{ran} ran"))
+    return (short if spoken else written).format(ran=ran, proposed=proposed)
 
 
 def why(step: StepRecord, info: SessionInfo) -> str | None:
@@ -179,7 +191,8 @@ def outcome(step: StepRecord, info: SessionInfo) -> Outcome:
         changes.append(Change(name, text, "" if text == "no change" else ("up" if b > a else "down")))
     reason = why(step, info)
     performance = changes[0].text
-    said = f"Step {step.step}: {verdict(step)} Performance {performance}."
+    # What a screen reader hears is short: the card has the rest (the why, the other changes).
+    said = f"Step {step.step}: {verdict(step, spoken=True)}. Performance {performance}."
     return Outcome(
         step.step,
         step.decision.value,
@@ -187,7 +200,7 @@ def outcome(step: StepRecord, info: SessionInfo) -> Outcome:
         changes,
         reason,
         reason is not None,
-        f"{said} {reason}" if reason else said,
+        f"{said} It went badly." if reason else said,
     )
 
 
@@ -317,10 +330,10 @@ def proposal(p: PendingProposal, session_id: str = "") -> Proposal:
     confidence = round(100 * p.confidence)
     warnings = tuple(warning_lines(p, session_id))
     if p.deadline is None:
-        when = "It waits for your decision." if p.waits_because is None else wait_words(p)
+        when = "It waits for you."
     else:
         seconds = (p.deadline - p.counting_from).total_seconds()
-        when = f"It runs in {number(round(seconds, 1))} seconds unless you choose."
+        when = f"{number(round(seconds, 1))} seconds."
     return Proposal(
         p.proposal_id,
         p.step,
@@ -330,8 +343,7 @@ def proposal(p: PendingProposal, session_id: str = "") -> Proposal:
         None if p.deadline is None else p.deadline.isoformat(),
         p.proposed_at.isoformat(),
         p.countdown_s,
-        f"The robot proposes {best}, confidence {confidence} percent. {when}"
-        + (f" Warning: {warnings[0]}" if warnings else ""),
+        f"Proposes {best}, {confidence} percent sure. {when}" + (" With a warning." if warnings else ""),
         "" if p.deadline is not None else wait_words(p),
         warnings,
         p.counting_from.isoformat(),

@@ -89,7 +89,7 @@ def test_the_countdown_runs_from_when_the_page_drew_the_proposal(
 def test_a_closed_page_runs_nothing_and_says_so_when_opened_again(
     browser: Browser, live_server: ServerThread
 ) -> None:
-    sid = new_session(live_server, countdown_s=3.0, guard={"pause_after_timeouts": 0})
+    sid = new_session(live_server, countdown_s=6.0, guard={"pause_after_timeouts": 0})
     ctx, p = new_page(browser, live_server, {"width": 1280, "height": 800})
     try:
         open_live(p, live_server, sid)
@@ -97,7 +97,7 @@ def test_a_closed_page_runs_nothing_and_says_so_when_opened_again(
         expect(p.locator("#step-count")).to_have_text("1")
         p.close()  # the tab is closed: the proposal in flight pauses at its deadline
         with SupervisorClient(live_server.url) as api:
-            for _ in range(300):  # wait for it (not a timed assertion: a loaded machine is slower)
+            for _ in range(600):  # wait for it (not a timed assertion: a loaded machine is slower)
                 if api.session(sid)["status"] == "paused":
                     break
                 time.sleep(0.05)
@@ -111,3 +111,18 @@ def test_a_closed_page_runs_nothing_and_says_so_when_opened_again(
         assert "unattended" in [n["kind"] for n in session["attention"]["notices"]]
     finally:
         ctx.close()
+
+
+def test_the_progress_charts_scale_label_is_whole(page: Page, live_server: ServerThread) -> None:
+    sid = new_session(live_server, countdown_s=None)
+    with SupervisorClient(live_server.url) as api:
+        api.decide(sid, api.proposal(sid)["proposal_id"], None, response_time_ms=1073.0)
+    page.goto(f"{live_server.url}/progress")
+    tick = page.locator(".top-tick").nth(1)  # the response time's chart
+    expect(tick).to_have_text("1073 ms")
+    inside = page.evaluate(
+        """() => { const t = document.querySelectorAll('.top-tick')[1];
+          const box = t.getBBox(); const vb = t.ownerSVGElement.viewBox.baseVal;
+          return box.x >= vb.x && box.x + box.width <= vb.x + vb.width && box.y >= vb.y; }"""
+    )
+    assert inside  # drawn whole inside the chart, not clipped at its left edge

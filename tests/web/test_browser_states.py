@@ -114,18 +114,17 @@ def test_leaving_the_page_pauses_and_coming_back_says_so(page: Page, live_server
     expect(page.locator("#away")).to_be_hidden()
 
 
-def test_steps_that_ran_without_you_are_counted_on_return(page: Page, live_server: ServerThread) -> None:
-    sid = new_session(live_server, countdown_s=0.5)
+def test_a_hidden_page_runs_nothing_and_says_so_on_return(page: Page, live_server: ServerThread) -> None:
+    sid = new_session(live_server, countdown_s=3.0)
     open_live(page, live_server, sid)
     page.uncheck("#pause-when-hidden")  # kept for this session in this browser
     left_at = set_visibility(page, "hidden")
-    page.wait_for_function("n => Number(document.querySelector('#now').dataset.step) >= n", arg=left_at + 2)
+    # Nobody sees it: the server pauses at the deadline instead of running the proposal.
+    expect(page.locator("#status")).to_have_text("paused")
     back_at = set_visibility(page, "visible")
-    with SupervisorClient(live_server.url) as api:
-        api.pause(sid)
-    text = page.locator("#away-text").inner_text()
-    n = back_at - left_at
-    assert f"{n} steps ran without you ({n} timed out, so the robot's own choice ran:" in text
+    assert back_at == left_at
+    assert "no step ran" in page.locator("#away-text").inner_text()
+    expect(page.locator("#attention-notice")).to_contain_text("no page of the session was open and visible")
     page.reload()
     expect(page.locator("#pause-when-hidden")).not_to_be_checked()
 
@@ -165,10 +164,13 @@ def test_a_screen_reader_hears_each_proposal_and_outcome_once(page: Page, live_s
     action = proposed(page)
     last = by_region["say-proposal"][-1]
     assert re.fullmatch(
-        rf"The robot proposes {action}, confidence \d+ percent\. It runs in 30 seconds unless you choose\.",
+        rf"Proposes {action}, \d+ percent sure\. 30 seconds\.",
         last,
     )
-    assert by_region["say-outcome"][0].startswith("Step 0: Accepted:")
+    assert by_region["say-outcome"][0].startswith("Step 0: accepted ")
+    # Short enough to hear within a countdown: the step's outcome and the next proposal together.
+    pairs = zip(by_region["say-outcome"], by_region["say-proposal"], strict=True)
+    assert all(len(o) + len(p) <= 150 for o, p in pairs)
 
 
 def test_gauges_scores_and_charts_speak(page: Page, live_server: ServerThread) -> None:

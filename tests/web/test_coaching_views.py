@@ -60,11 +60,14 @@ def test_after_a_wrong_decision_the_live_page_says_what_the_expert_would_have_do
     expert = decide(client, sid, wrong=True)
     page = text_of(client.get(f"/sessions/{sid}").text)
     verb = {"encouragement": "encouraged", "waving": "waved", "proposition": "proposed"}[expert.label]
-    assert f"Coach: The expert would have {verb}:" in page
+    assert f"Coach, not the expert's choice: The expert would have {verb}:" in page
+    # Not the box of a right choice: a wrong one that did not lower performance looks different too.
+    assert 'class="coach wrong"' in client.get(f"/sessions/{sid}").text
     assert SIMULATION in page
     decide(client, sid, wrong=False)
     page = text_of(client.get(f"/sessions/{sid}").text)
     assert "Coach: Right: the expert would have" in page
+    assert 'class="coach wrong"' not in client.get(f"/sessions/{sid}").text
 
 
 def test_with_coach_mode_off_the_live_page_shows_nothing_of_the_expert(client: TestClient) -> None:
@@ -172,7 +175,7 @@ def test_the_replay_shows_a_step_as_it_was_and_where_the_next_mistake_is(client:
     assert "Coach: Right: the expert would have" in words
     assert "after learning from this step the robot proposed" in words
     wrong = text_of(client.get(f"/sessions/{sid}/replay?step=3").text)
-    assert "Coach: The expert would have" in wrong
+    assert "Coach, not the expert's choice: The expert would have" in wrong
     last = client.get(f"/sessions/{sid}/replay?step=999").text
     assert 'data-step="7"' in last and "the session ended after this step" in last
     assert client.get(f"/sessions/{sid}/replay?step=-1").status_code == 422

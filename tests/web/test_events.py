@@ -202,9 +202,7 @@ def test_a_page_event_is_rendered_once_for_every_page(live_server: ServerThread)
     first = page_events(event, env)
     again = page_events(event, env)
     assert [a is b for a, b in zip(first, again, strict=True)] == [True, True]
-    assert (
-        first[1].raw_data == "The robot proposes waving, confidence 70 percent. It waits for your decision."
-    )
+    assert first[1].raw_data == "Proposes waving, 70 percent sure. It waits for you."
 
 
 def test_an_event_is_serialised_once_for_every_stream() -> None:

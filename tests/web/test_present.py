@@ -11,13 +11,13 @@ import numpy as np
 import pytest
 from pydantic import ValidationError
 
-from app.domain import Action, DecisionKind, ProfileName, SessionSpec, Status
+from app.domain import Action, DecisionKind, LearnerName, ProfileName, SessionSpec, Status
 from app.engine import StepRecord
 from app.live.session import PendingProposal
 from app.store import SessionInfo
 from app.web.messages import decided_elsewhere, export_filename, form_problems, spec_problems
 from app.web.pages import form_body
-from app.web.present import header, outcome, proposal, readings, shown, side, signed, why
+from app.web.present import LEARNERS, header, outcome, proposal, readings, shown, side, signed, why
 
 AT = datetime(2027, 1, 15, 8, 30, tzinfo=UTC)
 
@@ -87,7 +87,12 @@ def test_a_bad_proposition_says_why_in_words() -> None:
     assert "performance fell (−0.004)" in text and text.endswith("Waving first would have helped.")
     card = outcome(s, info())
     assert card.bad and card.changes[0].text == "−0.004" and card.changes[0].direction == "down"
-    assert "performance fell" in card.announcement
+    assert card.announcement == "Step 7: accepted proposition. Performance −0.004. It went badly."
+    assert len(card.announcement) < len(text)  # what a screen reader hears is short; the card has the why
+
+
+def test_every_learner_is_described() -> None:
+    assert set(LEARNERS) == set(LearnerName.values()) and all(LEARNERS.values())
 
 
 def test_a_good_step_has_no_reason_to_give() -> None:
@@ -120,13 +125,11 @@ def test_a_proposal_says_its_window_or_that_it_waits() -> None:
         3.0,
     )
     card = proposal(p)
-    assert card.announcement == (
-        "The robot proposes waving, confidence 91 percent. It runs in 3 seconds unless you choose."
-    )
+    assert card.announcement == "Proposes waving, 91 percent sure. 3 seconds."
     assert [s.text for s in card.scores] == ["−0.50", "+0.88", "−1.20"]
     assert [s.percent for s in card.scores] == [25.0, 94.0, 0.0] and card.scores[1].best
     waiting = proposal(replace(p, deadline=None, window_s=None))
-    assert waiting.waits and waiting.announcement.endswith("It waits for your decision.")
+    assert waiting.waits and waiting.announcement.endswith("It waits for you.")
 
 
 def test_the_header_explains_the_learner_and_the_countdown() -> None:
