@@ -19,6 +19,19 @@ from typing import Any, TypeVar
 
 import numpy as np
 
+CHROMIUM = "/usr/bin/chromium"
+# Flags from FINDINGS.md: the background-networking ones matter on a closed network.
+CHROMIUM_ARGS = [
+    "--headless",
+    "--no-sandbox",
+    "--disable-gpu",
+    "--disable-background-networking",
+    "--disable-component-update",
+    "--disable-sync",
+    "--no-first-run",
+    "--disable-quic",
+]
+
 T = TypeVar("T")
 R = TypeVar("R")
 

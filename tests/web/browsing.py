@@ -16,25 +16,15 @@ import pytest
 
 from app.client import SupervisorClient
 from app.server import ServerThread
+from bench.common import CHROMIUM, CHROMIUM_ARGS
 from tests.conftest import required
 from tests.web.conftest import PASSWORD, TESTER
 
-CHROMIUM = "/usr/bin/chromium"
+# The browser and its flags (FINDINGS.md) are bench.common's, shared with the trial (bench/trial.py).
 ROOT = Path(__file__).resolve().parents[2]
 ARTIFACTS = ROOT / "test-artifacts"
 #: The README's screenshots, taken by the tests (written there with UPDATE_SCREENSHOTS=1).
 IMAGES = ROOT / "docs" / "img"
-# Flags from FINDINGS.md: the background-networking ones matter on a closed network.
-CHROMIUM_ARGS = [
-    "--headless",
-    "--no-sandbox",
-    "--disable-gpu",
-    "--disable-background-networking",
-    "--disable-component-update",
-    "--disable-sync",
-    "--no-first-run",
-    "--disable-quic",
-]
 OTHER = {"encouragement": "waving", "waving": "proposition", "proposition": "encouragement"}
 DESKTOP = {"width": 1366, "height": 768}
 PHONE = {"width": 390, "height": 844}
