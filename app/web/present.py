@@ -330,7 +330,7 @@ def proposal(p: PendingProposal, session_id: str = "") -> Proposal:
     confidence = round(100 * p.confidence)
     warnings = tuple(warning_lines(p, session_id))
     if p.deadline is None:
-        when = "It waits for you."
+        when = "It waits for you." if p.waits_because is None else wait_words(p)  # no countdown to hurry
     else:
         seconds = (p.deadline - p.counting_from).total_seconds()
         when = f"{number(round(seconds, 1))} seconds."

@@ -61,7 +61,7 @@ def test_a_waiting_proposal_says_why_it_waits() -> None:
     )
     counting = proposal(pending(0.2, window_s=8.0))
     assert (
-        not counting.waits and counting.waiting_words == "" and "runs in 8 seconds" in counting.announcement
+        not counting.waits and counting.waiting_words == "" and counting.announcement.endswith(" 8 seconds.")
     )
 
 
@@ -78,7 +78,8 @@ def test_warnings_say_where_and_what_went_badly() -> None:
     html = card.render(TEMPLATES)
     assert html.count('class="warning"') == 2 and "overridden at step 31" in html
     assert card.proposal is not None
-    assert "Warning: Proposition was overridden at step 31" in card.proposal.announcement
+    # A screen reader hears that there is one (short: the countdown runs); the card says what it is.
+    assert card.proposal.announcement.endswith("With a warning.")
 
 
 def test_the_guards_newest_notice_shows_while_it_is_recent() -> None:
