@@ -29,6 +29,7 @@ import pyarrow as pa
 
 from app.domain import TLX_MAX, TLX_MIN, TLX_SCALES, DecisionKind, SessionSpec, Status
 from app.engine import StepRecord
+from app.sessions.attended import counts_as_persons
 from app.sessions.coaching import expert_action
 from app.sessions.export import to_bytes
 from app.store import Store
@@ -139,13 +140,6 @@ def _finite(value: Any) -> Any:
     return value
 
 
-def admitted(record: StepRecord) -> bool:
-    """Whether a stored step counts in the results: the one place a step is admitted.
-
-    Today every step of a condition's session counts."""
-    return True
-
-
 def study_results(store: Store, study_id: str) -> StudyResults:
     """The results of a stored study, from its participants' sessions and questionnaires (a
     withdrawn participant's left out; their data stays stored)."""
@@ -164,7 +158,8 @@ def study_results(store: Store, study_id: str) -> StudyResults:
         ended = info.ended_at
         elapsed = None if ended is None else (ended - info.created_at).total_seconds()
         answer = answers.get(tie.session_id)
-        records = [r for r in store.steps(tie.session_id) if admitted(r)]
+        # Only what the person decided or let run while watching (app/sessions/attended.py).
+        records = [r for r in store.steps(tie.session_id) if counts_as_persons(r)]
         scales = None if answer is None else answer.scales
         rows.append(
             result_row(

@@ -10,7 +10,7 @@ them as ``0005_studies`` made them.
 Frozen: later changes go in new revisions, never here. Types are spelled out.
 
 Revision ID: 0010_study_pages
-Revises: 0008_harder_children
+Revises: 0009_step_input
 Create Date: 2026-12-25 03:20:00.000000
 """
 
@@ -22,7 +22,7 @@ import sqlalchemy as sa
 from alembic import op
 
 revision: str = "0010_study_pages"
-down_revision: str | None = "0008_harder_children"
+down_revision: str | None = "0009_step_input"
 branch_labels: str | Sequence[str] | None = None
 depends_on: str | Sequence[str] | None = None
 

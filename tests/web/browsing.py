@@ -16,25 +16,15 @@ import pytest
 
 from app.client import SupervisorClient
 from app.server import ServerThread
+from bench.common import CHROMIUM, CHROMIUM_ARGS
 from tests.conftest import required
 from tests.web.conftest import PASSWORD, TESTER
 
-CHROMIUM = "/usr/bin/chromium"
+# The browser and its flags (FINDINGS.md) are bench.common's, shared with the trial (bench/trial.py).
 ROOT = Path(__file__).resolve().parents[2]
 ARTIFACTS = ROOT / "test-artifacts"
 #: The README's screenshots, taken by the tests (written there with UPDATE_SCREENSHOTS=1).
 IMAGES = ROOT / "docs" / "img"
-# Flags from FINDINGS.md: the background-networking ones matter on a closed network.
-CHROMIUM_ARGS = [
-    "--headless",
-    "--no-sandbox",
-    "--disable-gpu",
-    "--disable-background-networking",
-    "--disable-component-update",
-    "--disable-sync",
-    "--no-first-run",
-    "--disable-quic",
-]
 OTHER = {"encouragement": "waving", "waving": "proposition", "proposition": "encouragement"}
 DESKTOP = {"width": 1366, "height": 768}
 PHONE = {"width": 390, "height": 844}
@@ -141,6 +131,9 @@ def open_live(page: Page, server: ServerThread, sid: str) -> None:
     # test does not read an element that is being replaced.
     expect(page.locator("#live")).to_have_attribute("data-synced", "true")
     expect(page.locator("#accept")).to_be_enabled()
+    # The page says it drew the proposal and its countdown starts again then: wait for that too.
+    if page.locator("#pending").get_attribute("data-deadline"):
+        expect(page.locator("#pending")).to_have_attribute("data-shown", "true")
 
 
 def proposed(page: Page) -> str:

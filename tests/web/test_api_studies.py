@@ -195,3 +195,41 @@ def test_the_practice_comes_first_and_asks_no_questionnaire(
     first = client.post(f"/api/studies/{sid}/participants/P01/next", headers=who).json()
     assert (first["position"], first["study_condition"]) == (1, "sparc")
     assert client.get(f"/api/studies/{sid}/results", headers=researcher).json()["rows"] == []  # nothing ended
+
+
+def test_results_count_only_what_the_participant_decided_or_watched(
+    client: TestClient, settings: Settings, researcher: dict[str, str]
+) -> None:
+    """A step whose countdown ran out while no page of the session was open is nobody's decision:
+    the results leave it out (the scorecard's rule, ``app/sessions/attended.py``)."""
+    from sqlalchemy import text
+
+    from app.store import open_database
+
+    sid = client.post("/api/studies", json=STUDY, headers=researcher).json()["id"]
+    who = bearer(add_user(settings, "ann", "trainee"))
+    client.post(f"/api/studies/{sid}/participants", json={"username": "ann"}, headers=researcher)
+    sessions = []
+    for _ in STUDY["conditions"]:
+        session = client.post(f"/api/studies/{sid}/participants/P01/next", headers=who).json()
+        run_session(client, who, session)
+        client.post(f"/api/sessions/{session['id']}/questionnaire", json=TLX, headers=who)
+        sessions.append(session["id"])
+    before = {
+        r["session_id"]: r["steps"]
+        for r in client.get(f"/api/studies/{sid}/results", headers=researcher).json()["rows"]
+    }
+    assert set(before.values()) == {4}
+    # As if the first step of the first session had run out with nobody watching.
+    db = open_database(settings.database_url)
+    with db.engine.begin() as conn:
+        conn.execute(
+            text("UPDATE steps SET input = 'timer', watched = :no WHERE session_id = :s AND step = 0"),
+            {"no": False, "s": sessions[0]},
+        )
+    db.dispose()
+    after = {
+        r["session_id"]: r["steps"]
+        for r in client.get(f"/api/studies/{sid}/results", headers=researcher).json()["rows"]
+    }
+    assert after == {**before, sessions[0]: 3}
