@@ -63,6 +63,9 @@ class ResultRow:
     """The session the row is made from (``None``: a simulated participant's)."""
     tlx_set_at: dict[str, str] | None = None
     """When the participant set each TLX scale (ISO times; ``None``: not answered, or not known)."""
+    steps_left_out: int = 0
+    """Steps of the session not counted in this row: nobody decided them (their countdown ran out
+    while no page of the session was open and visible; ``app/sessions/attended.py``)."""
 
     def as_dict(self) -> dict[str, Any]:
         """The row as plain values, the TLX subscales as ``tlx_<scale>`` columns."""

@@ -29,7 +29,7 @@ import pyarrow as pa
 
 from app.domain import TLX_MAX, TLX_MIN, TLX_SCALES, DecisionKind, SessionSpec, Status
 from app.engine import StepRecord
-from app.sessions.attended import counts_as_persons
+from app.sessions.attended import LeftOut, left_out_words, persons_steps
 from app.sessions.coaching import expert_action
 from app.sessions.export import to_bytes
 from app.store import Store
@@ -54,6 +54,7 @@ def result_row(
     scales: dict[str, int] | None = None,
     session_id: str | None = None,
     set_at: dict[str, str] | None = None,
+    left_out: int = 0,
 ) -> ResultRow:
     """The row of one participant in one condition, from the session's settings and log."""
     steps = len(records)
@@ -79,6 +80,7 @@ def result_row(
         tlx_scales={k: float(v) for k, v in (scales or {}).items()},
         session_id=session_id,
         tlx_set_at=set_at,
+        steps_left_out=left_out,
     )
 
 
@@ -101,6 +103,13 @@ class StudyResults:
     rows: list[ResultRow]
     orders: dict[str, tuple[str, ...]]
     """Each participant's order of conditions, as assigned."""
+    left_out: tuple[LeftOut, ...] = ()
+    """The steps no row counts, by reason (their numbers are per session: only the counts add)."""
+
+    @property
+    def left_out_sentence(self) -> str:
+        """What the rows leave out, in one sentence (empty when nothing)."""
+        return left_out_words(self.left_out)
 
     @property
     def conditions(self) -> list[str]:
@@ -126,6 +135,7 @@ class StudyResults:
                 "rows": rows,
                 "summary": self.summary(),
                 "comparisons": [asdict(c) for c in self.comparisons()],
+                "left_out": self.left_out_sentence,
             }
         )
 
@@ -148,7 +158,8 @@ def study_results(store: Store, study_id: str) -> StudyResults:
     answers = store.studies.questionnaires(study_id)
     participants = store.studies.participants(study_id)
     withdrawn = {p.code for p in participants if p.withdrawn_at is not None}
-    rows = []
+    rows: list[ResultRow] = []
+    left_out: list[LeftOut] = []
     for tie in store.studies.sessions(study_id):
         if tie.position == 0 or tie.code in withdrawn:  # the practice is not a condition
             continue
@@ -159,7 +170,8 @@ def study_results(store: Store, study_id: str) -> StudyResults:
         elapsed = None if ended is None else (ended - info.created_at).total_seconds()
         answer = answers.get(tie.session_id)
         # Only what the person decided or let run while watching (app/sessions/attended.py).
-        records = [r for r in store.steps(tie.session_id) if counts_as_persons(r)]
+        records, left = persons_steps(store.steps(tie.session_id))
+        left_out.extend(left)
         scales = None if answer is None else answer.scales
         rows.append(
             result_row(
@@ -172,10 +184,15 @@ def study_results(store: Store, study_id: str) -> StudyResults:
                 scales=scales,
                 session_id=tie.session_id,
                 set_at=None if answer is None else answer.set_at,
+                left_out=sum(len(item.steps) for item in left),
             )
         )
     orders = {p.code: p.order for p in participants if p.code not in withdrawn}
-    return StudyResults(design, sorted(rows, key=lambda r: (r.participant, r.position)), orders)
+    reasons: dict[str, list[int]] = {}
+    for item in left_out:
+        reasons.setdefault(item.reason, []).extend(item.steps)
+    totals = tuple(LeftOut(reason, tuple(steps)) for reason, steps in reasons.items())
+    return StudyResults(design, sorted(rows, key=lambda r: (r.participant, r.position)), orders, totals)
 
 
 # -- the export and its codebook ----------------------------------------------------------------
@@ -211,6 +228,13 @@ COLUMNS: tuple[ResultColumn, ...] = (
         "tlx", "number", "raw NASA-TLX: the mean of the six subscales (empty: not answered)", TLX_RANGE
     ),
     *(ResultColumn(f"tlx_{s}", "number", f"NASA-TLX subscale: {s}", TLX_RANGE) for s in TLX_SCALES),
+    ResultColumn(
+        "steps_left_out",
+        "integer",
+        "steps of the session this row does not count: their countdown ran out while no page of the "
+        "session was open and visible, so nobody decided them",
+        "steps",
+    ),
 )
 _ARROW = {"string": pa.string(), "integer": pa.int64(), "number": pa.float64()}
 

@@ -114,6 +114,8 @@ class StudyResultsPage(View):
     comparisons: list[dict[str, object]]
     rows: list[dict[str, str]]
     """Each row's cells by the columns of :data:`ROW_COLUMNS`, its ``session_id`` and ``scales``."""
+    left_out: str = ""
+    """What the rows leave out and why, in one sentence (empty: nothing)."""
     measures: tuple[tuple[str, str], ...] = tuple(SHOWN_MEASURES.items())
     columns: tuple[tuple[str, str], ...] = ROW_COLUMNS
 
@@ -321,6 +323,7 @@ def results_page(request: Request, study_id: str, studies: StudiesDep, templates
         summary,
         comparisons,
         rows,
+        found.left_out_sentence,
     )
     return show(request, templates, page)
 
