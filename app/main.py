@@ -18,6 +18,7 @@ from starlette.types import ASGIApp, Receive, Scope, Send
 from app.config import Settings
 from app.domain import Role
 from app.live.clock import Clock
+from app.store import StoreError
 from app.web import (
     api,
     blind,
@@ -51,11 +52,14 @@ def _signed_in(request: Request) -> dict[str, Any]:
     services = getattr(request.app.state, "services", None)
     blind, shown = False, username
     if services is not None and principal.user.role is Role.TRAINEE:
-        participant = services.studies.participant_of(username)
-        if participant is not None:
-            blind = services.studies.blind(username) is not None
-            if participant.by_link:
-                shown = f"{participant.code} · {services.studies.design(participant.study_id)[0].name}"
+        try:
+            participant = services.studies.participant_of(username)
+            if participant is not None:
+                blind = services.studies.blind(username) is not None
+                if participant.by_link:
+                    shown = f"{participant.code} · {services.studies.design(participant.study_id)[0].name}"
+        except StoreError:  # the page that says the database is unavailable must still render
+            blind = True  # and, not knowing, offers no page that might be closed
     return {"user": principal.user, "csrf_token": principal.csrf_token, "blind": blind, "shown_name": shown}
 
 
