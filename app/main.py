@@ -19,6 +19,7 @@ from app.config import Settings
 from app.domain import Role
 from app.live.clock import Clock
 from app.store import StoreError
+from app.studies.service import participant_name
 from app.web import (
     api,
     blind,
@@ -57,7 +58,8 @@ def _signed_in(request: Request) -> dict[str, Any]:
             if participant is not None:
                 blind = services.studies.blind(username) is not None
                 if participant.by_link:
-                    shown = f"{participant.code} · {services.studies.design(participant.study_id)[0].name}"
+                    study, _design = services.studies.design(participant.study_id)
+                    shown = participant_name(participant.code, study.name)
         except StoreError:  # the page that says the database is unavailable must still render
             blind = True  # and, not knowing, offers no page that might be closed
     return {"user": principal.user, "csrf_token": principal.csrf_token, "blind": blind, "shown_name": shown}

@@ -67,6 +67,12 @@ class Progress:
         return PRACTICE if self.position == 0 else self.participant.order[self.position - 1]
 
 
+def participant_name(code: str, study_name: str) -> str:
+    """How a participant's link account is shown: "P01 · the study's name" (its username is not
+    a name anyone knows)."""
+    return f"{code} · {study_name}"
+
+
 def session_name(code: str, position: int, total: int) -> str:
     """A study session's name as the participant sees it: no condition, no learner."""
     return f"{code} · practice" if position == 0 else f"{code} · session {position} of {total}"

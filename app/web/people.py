@@ -19,7 +19,7 @@ from fastapi.templating import Jinja2Templates
 from app.accounts import AccountService
 from app.domain import Permission, Role
 from app.store import AccountError
-from app.studies.service import StudyService
+from app.studies.service import StudyService, participant_name
 from app.web.auth import UserDep, allow, page_user
 from app.web.deps import AccountsDep, StudiesDep, TemplatesDep
 from app.web.views import View, show
@@ -60,7 +60,7 @@ def people_page(
     for study in studies.store.studies.studies():
         for p in studies.store.studies.participants(study.id):
             if p.by_link:
-                by_link[p.username] = f"{p.code} · {study.name}"
+                by_link[p.username] = participant_name(p.code, study.name)
     people = tuple(
         Person(
             u.username,
