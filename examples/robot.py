@@ -3,13 +3,14 @@
     python examples/robot.py --broker mqtt://127.0.0.1:1883 --prefix sparc [--session ID]
         [--delay 0.3] [--say] [--fail-every N] [--log robot.jsonl]
 
-It subscribes ``{prefix}/{session or +}/action`` and ``…/stop`` (QoS 1), "performs" each action
-(prints it; with ``--say`` speaks it with espeak-ng), and after ``--delay`` seconds answers
-``{"step": …, "status": "done"}`` on that session's ``done`` topic (``failed``, with a detail,
-every N-th action with ``--fail-every N``). A ``stop`` abandons the action in progress: no answer
-for it. An action seen again (the same session and step: a QoS 1 redelivery) is performed once and
-answered again with the same status. It prints ``ready`` once subscribed. Topics and payloads:
-docs/robots.md. It needs paho-mqtt only (``pip install 'paho-mqtt>=2.1'``), nothing of the server.
+It subscribes ``{prefix}/{session or +}/action`` and ``…/stop`` (QoS 1) and "performs" each action
+(prints it; with ``--say`` speaks it with espeak-ng), one at a time in the order they came. After
+``--delay`` seconds it answers ``{"step": …, "status": "done"}`` on that session's ``done`` topic
+(``failed``, with a detail, every N-th action with ``--fail-every N``). A ``stop`` abandons the
+session's action in progress (and any still waiting): no answer for them. An action seen again
+(the same session and step: a QoS 1 redelivery) is performed once and answered again with the same
+status. It prints ``ready`` once subscribed. Topics and payloads: docs/robots.md. It needs
+paho-mqtt only (``pip install 'paho-mqtt>=2.1'``), nothing of the server.
 """
 
 from __future__ import annotations
@@ -23,6 +24,7 @@ import sys
 import threading
 from dataclasses import dataclass, field
 from datetime import UTC, datetime
+from queue import Queue
 from typing import Any, TextIO
 from urllib.parse import urlsplit
 
@@ -59,11 +61,15 @@ class Job:
     received_at: str
     status: str | None = None  # "done", "failed" or "stopped" once settled
     detail: str | None = None
-    timer: threading.Timer | None = field(default=None, repr=False)
+    cancelled: threading.Event = field(default_factory=threading.Event, repr=False)
 
 
 class Robot:
-    """The robot's state: the jobs by (session, step), the count for --fail-every, the log."""
+    """The robot's state: the jobs by (session, step), the count for --fail-every, the log.
+
+    One worker performs the jobs one after another, in the order they came (a body does one
+    thing at a time), so the answers go out in that order too.
+    """
 
     def __init__(self, client: mqtt.Client, args: argparse.Namespace, log: TextIO | None) -> None:
         self.client = client
@@ -73,6 +79,9 @@ class Robot:
         self.jobs: dict[tuple[str, int], Job] = {}
         self.performed = 0
         self.ready = False
+        self.queue: Queue[Job | None] = Queue()
+        self.worker = threading.Thread(target=self.work, name="robot-worker", daemon=True)
+        self.worker.start()
         self.voice = shutil.which("espeak-ng") if args.say else None
         if args.say and self.voice is None:
             print("--say: espeak-ng is not on PATH, so I cannot speak; printing only", file=sys.stderr)
@@ -124,12 +133,17 @@ class Robot:
             every = self.args.fail_every
             if every and self.performed % every == 0:
                 job.detail = f"failed on purpose (--fail-every {every})"
-            job.timer = threading.Timer(self.args.delay, self.finish, args=(job,))
-            job.timer.daemon = True
-        print(f"{session_id} step {step}: {job.action}", flush=True)
-        if self.voice is not None:
-            subprocess.Popen([self.voice, job.action], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-        job.timer.start()
+        self.queue.put(job)
+
+    def work(self) -> None:
+        while (job := self.queue.get()) is not None:
+            if job.cancelled.is_set():
+                continue
+            print(f"{job.session_id} step {job.step}: {job.action}", flush=True)
+            if self.voice is not None:
+                subprocess.run([self.voice, job.action], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+            if not job.cancelled.wait(self.args.delay):  # a stop cuts the action short
+                self.finish(job)
 
     def finish(self, job: Job) -> None:
         with self.lock:
@@ -150,8 +164,7 @@ class Robot:
             stopped = [j for j in self.jobs.values() if j.session_id == session_id and j.status is None]
             for job in stopped:
                 job.status = "stopped"
-                if job.timer is not None:
-                    job.timer.cancel()
+                job.cancelled.set()
                 self.write(job, answered_at=None)
             self.record({"kind": "stop", "session_id": session_id, "received_at": now(), **payload})
         steps = ", ".join(str(j.step) for j in stopped) or "nothing in progress"
@@ -179,8 +192,9 @@ class Robot:
     def shut(self) -> None:
         with self.lock:
             for job in self.jobs.values():
-                if job.timer is not None:
-                    job.timer.cancel()
+                job.cancelled.set()
+        self.queue.put(None)
+        self.worker.join(timeout=5)
 
 
 def arguments(argv: list[str] | None) -> argparse.Namespace:

@@ -228,12 +228,15 @@ class MqttLink:
             self._wait_ack(client, mid)
 
     def unfollow(self, prefix: str, session_id: str) -> None:
-        """Stop hearing a session's done and observation topics."""
+        """Stop hearing a session's done and observation topics (waits like ``follow``)."""
         with self._lock:
             self._follows.discard((prefix, session_id))
             client = self._client
-        if client.is_connected():
-            client.unsubscribe([topic(prefix, session_id, kind) for kind in INCOMING])
+        if not client.is_connected():
+            return
+        rc, mid = client.unsubscribe([topic(prefix, session_id, kind) for kind in INCOMING])
+        if rc == MQTTErrorCode.MQTT_ERR_SUCCESS and mid is not None:
+            self._wait_ack(client, mid)
 
     def publish_action(
         self, prefix: str, session_id: str, *, step: int, action: str, proposal_id: str
@@ -314,6 +317,7 @@ class MqttLink:
         client.on_disconnect = self._handle_disconnect
         client.on_subscribe = self._handle_subscribe
         client.on_publish = self._handle_publish
+        client.on_unsubscribe = self._handle_unsubscribe
         client.on_message = self._handle_message
         return client
 
@@ -355,6 +359,12 @@ class MqttLink:
             self._set_up(True)
 
     def _handle_publish(self, client: mqtt.Client, _u: Any, mid: int, _r: Any, _p: Any) -> None:
+        self._ack(client, mid)
+
+    def _handle_unsubscribe(self, client: mqtt.Client, _u: Any, mid: int, _r: Any, _p: Any) -> None:
+        self._ack(client, mid)
+
+    def _ack(self, client: mqtt.Client, mid: int) -> None:
         if client is not self._client:
             return
         with self._cond:
