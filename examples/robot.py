@@ -19,6 +19,7 @@ import argparse
 import json
 import shutil
 import signal
+import socket
 import subprocess
 import sys
 import threading
@@ -95,6 +96,9 @@ class Robot:
         if reason.is_failure:
             print(f"the broker refused the connection: {reason}", file=sys.stderr, flush=True)
             return
+        sock = client.socket()
+        if isinstance(sock, socket.socket):  # small packets at once: Nagle held each answer ~40 ms
+            sock.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
         session = self.args.session or "+"
         client.subscribe([(self.topic(session, "action"), 1), (self.topic(session, "stop"), 1)])
 

@@ -35,6 +35,7 @@ from __future__ import annotations
 
 import json
 import logging
+import socket
 import threading
 import time
 from collections.abc import Callable
@@ -330,6 +331,11 @@ class MqttLink:
             if reason.is_failure:
                 logger.warning("broker %s refused the connection: %s", self.url, reason)
             return
+        sock = client.socket()
+        if isinstance(sock, socket.socket):
+            # Without it, Nagle holds a PUBLISH behind our last PUBACK until the broker's delayed
+            # ACK (~40 ms): measured, every action after the first took 34 ms more to be acked.
+            sock.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
         with self._lock:
             topics = [(topic(p, s, kind), QOS) for p, s in sorted(self._follows) for kind in INCOMING]
         if not topics:
