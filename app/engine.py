@@ -27,7 +27,17 @@ from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
 
-from app.domain import N_ACTIONS, Action, Condition, Decision, DecisionKind, Proposal, StepInput
+from app.domain import (
+    N_ACTIONS,
+    Action,
+    Condition,
+    Decision,
+    DecisionKind,
+    ObservedBy,
+    Proposal,
+    RobotStatus,
+    StepInput,
+)
 from app.learner.base import Forgets, Learner
 
 State = tuple[float, float, float]
@@ -106,6 +116,15 @@ class StepRecord:
     watched: bool | None = None
     """Whether a page of the session was open and visible when the step was decided; ``None``: no
     page of the session was ever open (an API-driven session), a batch run, or an older step."""
+    state_source: ObservedBy | None = None
+    """Who or what gave ``state`` (the simulated child, an observer, the API, MQTT); ``None``: a
+    batch run, or a step stored before the record said so (both simulated)."""
+    state_coder: str | None = None
+    """Who coded ``state``: the observer's username, or the ``coder`` a sensor named."""
+    robot_status: RobotStatus | None = None
+    """How the robot (or the operator) answered the action; ``None``: no robot, or not yet."""
+    robot_done_at: datetime | None = None
+    """When the robot's (or the operator's) answer came."""
 
 
 def _as_state(obs: Any) -> State:
@@ -177,6 +196,18 @@ class Interaction:
         if self._obs is None:
             raise RuntimeError("call reset() before stepping the interaction")
         return self._obs
+
+    def observe(self, state: State) -> None:
+        """The child's state as seen from outside (an observer, a sensor): the next proposal is
+        made on it. Only between steps; the environment is told too if it keeps what it is shown
+        (``app.sessions.observed.ObservedChild``)."""
+        if self._pending is not None:
+            raise RuntimeError("cannot observe while a proposal is pending: it was made on the last state")
+        obs = np.asarray(_as_state(state), dtype=np.float32)
+        shown = getattr(self.env, "observe", None)
+        if callable(shown):
+            shown(obs)
+        self._obs = obs
 
     @property
     def pending(self) -> Proposal | None:

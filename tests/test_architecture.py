@@ -20,7 +20,7 @@ APP = Path(__file__).resolve().parent.parent / "app"
 #: Bottom to top. A module may import a module of a lower layer, or one of its own package.
 LAYERS: tuple[tuple[str, ...], ...] = (
     ("app.domain",),
-    ("app.config", "app.sim", "app.learner", "app.supervisor"),
+    ("app.config", "app.sim", "app.learner", "app.supervisor", "app.robot"),
     ("app.engine",),
     ("app.store",),
     ("app.sessions", "app.experiment", "app.accounts"),

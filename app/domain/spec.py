@@ -13,7 +13,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field, fields
 from functools import cache
-from typing import Annotated, Any
+from typing import Annotated, Any, ClassVar, Self
 
 from pydantic import ConfigDict, Field, Strict, TypeAdapter, ValidationError
 
@@ -27,6 +27,8 @@ from app.domain.vocabulary import (
     CountdownPolicy,
     LearnerName,
     ProfileName,
+    RobotKind,
+    StateSource,
     SupervisorKind,
     Vocabulary,
 )
@@ -42,12 +44,40 @@ class InvalidSpec(ValueError):
     """A session's settings are out of range or unknown; the message names the first bad one."""
 
 
+class Grouped:
+    """A group of a session's settings kept together as one JSON object (the guard's, the robot's)."""
+
+    __slots__ = ()
+    group: ClassVar[str]
+    """The group's name in the session's settings."""
+
+    @classmethod
+    def of(cls, value: object) -> Self:
+        """From itself, ``None`` (the defaults) or a dict of overrides; names the unknown keys.
+
+        The values are checked with the rest of the spec (:meth:`SessionSpec.validate`)."""
+        if value is None or isinstance(value, cls):
+            return value or cls()
+        if not isinstance(value, dict):
+            raise InvalidSpec(f"{cls.group} must be a dict of settings, got {type(value).__name__}")
+        known = [f.name for f in fields(cls)]  # type: ignore[arg-type]
+        unknown = ", ".join(sorted(set(value) - set(known)))
+        if unknown:
+            raise InvalidSpec(f"unknown {cls.group} setting {unknown}: expected some of {', '.join(known)}")
+        return cls(**value)
+
+    def as_dict(self) -> dict[str, Any]:
+        """The settings as plain JSON values."""
+        return {f.name: getattr(self, f.name) for f in fields(self)}  # type: ignore[arg-type]
+
+
 @dataclass(frozen=True, slots=True)
-class GuardSettings:
+class GuardSettings(Grouped):
     """The attention guard's settings (``docs/supervision.md``): what it watches and when it
     acts; 0 (or null) turns a rule off."""
 
     __pydantic_config__ = ConfigDict(**_CHECKED, extra="forbid")
+    group: ClassVar[str] = "guard"
 
     window: Annotated[int, Strict(), Field(ge=1, le=1000)] = 20
     """Decided proposals in the rolling figures."""
@@ -62,24 +92,42 @@ class GuardSettings:
     """When the refusal rate of a full window reaches this, proposals require confirmation
     (null: never; off by default, see ``docs/supervision.md``)."""
 
-    @classmethod
-    def of(cls, value: object) -> GuardSettings:
-        """From itself, ``None`` (the defaults) or a dict of overrides; names the unknown keys.
 
-        The values are checked with the rest of the spec (:meth:`SessionSpec.validate`)."""
-        if value is None or isinstance(value, cls):
-            return value or cls()
-        if not isinstance(value, dict):
-            raise InvalidSpec(f"guard must be a dict of settings, got {type(value).__name__}")
-        known = [f.name for f in fields(cls)]
-        unknown = ", ".join(sorted(set(value) - set(known)))
-        if unknown:
-            raise InvalidSpec(f"unknown guard setting {unknown}: expected some of {', '.join(known)}")
-        return cls(**value)
+#: An MQTT broker's address: ``mqtt://host`` or ``mqtt://host:port`` (no path, no user).
+BROKER_URL = r"^mqtt://[A-Za-z0-9_.\-]+(:[0-9]{1,5})?$"
+#: An MQTT topic prefix: letters, digits and ``_ - .``, segments joined by ``/`` (no wildcards).
+TOPIC_PREFIX = r"^[A-Za-z0-9_.\-]+(/[A-Za-z0-9_.\-]+)*$"
 
-    def as_dict(self) -> dict[str, Any]:
-        """The settings as plain JSON values."""
-        return {f.name: getattr(self, f.name) for f in fields(self)}
+
+@dataclass(frozen=True, slots=True)
+class RobotSettings(Grouped):
+    """Where a session's executed action goes (``docs/robots.md``): the simulated child only, a
+    robot over MQTT, or a person who performs it and confirms."""
+
+    __pydantic_config__ = ConfigDict(**_CHECKED, extra="forbid")
+    group: ClassVar[str] = "robot"
+
+    kind: RobotKind = RobotKind.SIMULATED
+    """``simulated`` (nothing to wait for), ``mqtt`` (a robot answers ``done``) or ``operator``
+    (a person performs the action and says so on the page)."""
+    broker: Annotated[str, Field(min_length=1, max_length=500, pattern=BROKER_URL)] | None = None
+    """The MQTT broker, ``mqtt://host:port``: the robot's (required for ``mqtt``), and where an
+    observed child's sensors may publish observations (with any kind)."""
+    prefix: Annotated[str, Field(min_length=1, max_length=100, pattern=TOPIC_PREFIX)] = "sparc"
+    """The topics' prefix: ``{prefix}/{session_id}/action`` and so on."""
+    robot_timeout_s: Annotated[float, Strict(), Field(ge=0.1, le=3600.0, allow_inf_nan=False)] = 15.0
+    """How long the session waits for the robot's (or the operator's) answer before it pauses."""
+
+    def __post_init__(self) -> None:
+        try:
+            object.__setattr__(self, "kind", RobotKind.parse(self.kind, what="robot kind"))
+        except ValueError as exc:
+            raise InvalidSpec(f"robot: {exc}") from None
+
+    @property
+    def answers(self) -> bool:
+        """Whether the session waits for an answer after each action (a robot or an operator)."""
+        return self.kind is not RobotKind.SIMULATED
 
 
 @dataclass(frozen=True, slots=True)
@@ -144,6 +192,15 @@ class SessionSpec:
     observation_noise: Annotated[float, Strict(), Field(ge=0.0, le=0.5, allow_inf_nan=False)] = 0.0
     """The learner sees the child's state plus Gaussian noise of this standard deviation per value;
     the supervisor and the expert judge the true state (0: the learner sees the state)."""
+    source: StateSource = StateSource.SIMULATED
+    """Where the child's state comes from: ``simulated`` (the simulated child) or ``observed`` (an
+    observer's page, the API or MQTT send observations; ``docs/robots.md``). An observed child has
+    no expert: no coaching, no expert rows or columns."""
+    settle_s: Annotated[float, Strict(), Field(ge=0.0, le=600.0, allow_inf_nan=False)] = 3.0
+    """Observed child: after the action is done, the step's state after is the first observation
+    that comes; with none within this many seconds, the latest one (the child looked the same)."""
+    robot: RobotSettings = field(default_factory=RobotSettings)
+    """Where the executed action goes (a dict of settings is accepted; ``docs/robots.md``)."""
 
     def __post_init__(self) -> None:
         for name, vocabulary in _VOCABULARIES.items():
@@ -155,6 +212,11 @@ class SessionSpec:
             except ValueError as exc:
                 raise InvalidSpec(f"change_to: {exc}" if name == "change_to" else str(exc)) from None
         object.__setattr__(self, "guard", GuardSettings.of(self.guard))
+        object.__setattr__(self, "robot", RobotSettings.of(self.robot))
+        try:
+            object.__setattr__(self, "source", StateSource.parse(self.source, what="state source"))
+        except ValueError as exc:
+            raise InvalidSpec(str(exc)) from None
         named = PAPER_CHILDREN.get(self.profile)
         if named is not None:
             if self.motivation_threshold is None:
@@ -189,14 +251,31 @@ class SessionSpec:
             )
         if (self.change_at is None) != (self.change_to is None):
             raise InvalidSpec("change_at and change_to go together: give both or neither")
+        robot = self.robot
+        if robot.kind is RobotKind.MQTT and robot.broker is None:
+            raise InvalidSpec("robot.broker is needed for an MQTT robot: mqtt://host:port")
+        if self.observed:
+            simulated_only = {"coach": self.coach, "change_at": self.change_at, "drift": self.drift}
+            simulated_only["observation_noise"] = self.observation_noise or None
+            named = [name for name, value in simulated_only.items() if value]
+            if named:
+                raise InvalidSpec(
+                    f"{', '.join(named)} {'is' if len(named) == 1 else 'are'} the simulated child's: "
+                    "an observed child has no expert rule, no change and no noise of ours"
+                )
         return checked
+
+    @property
+    def observed(self) -> bool:
+        """The child's state comes from observations (an observer, the API, MQTT), not the simulation."""
+        return self.source is StateSource.OBSERVED
 
     def as_dict(self) -> dict[str, Any]:
         """The settings as plain JSON values (enums as their names)."""
         out: dict[str, Any] = {}
         for f in fields(self):
             value = getattr(self, f.name)
-            if isinstance(value, GuardSettings):
+            if isinstance(value, Grouped):
                 value = value.as_dict()
             out[f.name] = dict(value) if isinstance(value, dict) else value
         return out

@@ -106,6 +106,62 @@ class StepInput(Vocabulary):
     TIMER = "timer"
 
 
+class StateSource(Vocabulary):
+    """Where a session's child state comes from (``docs/robots.md``, "Where the state comes from").
+
+    - ``simulated``: the simulated child (``app/sim``), as in training and simulated studies.
+    - ``observed``: a real child, as people and sensors see them: an observer's page, the JSON API
+      or an MQTT topic send observations, and each proposal is made on the latest one.
+    """
+
+    SIMULATED = "simulated"
+    OBSERVED = "observed"
+
+
+class ObservedBy(Vocabulary):
+    """Who or what gave the observation a step's proposal was made on (a step's ``state_source``).
+
+    - ``simulated``: the simulated child's own state.
+    - ``observer``: a person coding the child on the observer page.
+    - ``api``: a request to ``POST /api/sessions/{id}/observations`` (a sensor pipeline, a script).
+    - ``mqtt``: a message on the session's ``observation`` topic.
+    """
+
+    SIMULATED = "simulated"
+    OBSERVER = "observer"
+    API = "api"
+    MQTT = "mqtt"
+
+
+class RobotKind(Vocabulary):
+    """Where the executed action goes (``docs/robots.md``).
+
+    - ``simulated``: into the simulated child only; the next proposal follows at once.
+    - ``mqtt``: published to a robot over MQTT; the next proposal waits for its ``done``.
+    - ``operator``: the page tells a person to perform it; the next proposal waits for their "Done".
+    """
+
+    SIMULATED = "simulated"
+    MQTT = "mqtt"
+    OPERATOR = "operator"
+
+
+class RobotStatus(Vocabulary):
+    """How the robot answered a step's action (a step's ``robot_status``; empty: no robot, or it
+    has not answered yet).
+
+    - ``done``: it performed the action.
+    - ``failed``: it could not (its ``detail`` says why, in the session's notice).
+    - ``timeout``: no answer within the session's ``robot.robot_timeout_s``; the session paused.
+    - ``stopped``: the emergency stop came while the action was being performed.
+    """
+
+    DONE = "done"
+    FAILED = "failed"
+    TIMEOUT = "timeout"
+    STOPPED = "stopped"
+
+
 #: The inputs a page may report for its own decisions (the rest are the server's to set).
 PAGE_INPUTS: tuple[StepInput, ...] = (StepInput.KEY, StepInput.POINTER)
 
@@ -189,6 +245,11 @@ class NoticeKind(Vocabulary):
     UNATTENDED = "unattended"
     """A countdown ran out while no page of the session was open and visible and no API client
     followed it: the session paused instead of running the proposal."""
+    STOPPED = "stopped"
+    """Someone pressed the emergency stop: the robot was told to stop and the session paused."""
+    ROBOT = "robot"
+    """The robot did not perform the action (it failed, did not answer in time, or could not be
+    reached): the session paused (``docs/robots.md``)."""
 
 
 class ProfileName(Vocabulary):
@@ -203,11 +264,14 @@ class ProfileName(Vocabulary):
 class Role(Vocabulary):
     """What a person may do (``docs/security.md``); each role can do everything the one above can.
 
+    - ``observer``: codes the child of the sessions they are given (the observer page), and
+      nothing else: a second person in the room with a real child (``docs/robots.md``).
     - ``trainee``: creates, supervises, reviews and exports their own sessions only.
     - ``researcher``: also reads and exports every session, and uploads models.
     - ``admin``: also manages users and tokens.
     """
 
+    OBSERVER = "observer"
     TRAINEE = "trainee"
     RESEARCHER = "researcher"
     ADMIN = "admin"
@@ -224,10 +288,13 @@ class Permission(Vocabulary):
     MANAGE_USERS = "manage_users"
     OWN_ACCOUNT = "own_account"
     """Sign out, set one's own password."""
+    OBSERVE = "observe"
+    """Code the child of a session one owns or is given as its observer (``docs/robots.md``)."""
 
 
-_EVERYONE = frozenset({Permission.SUPERVISE, Permission.OWN_ACCOUNT})
+_EVERYONE = frozenset({Permission.SUPERVISE, Permission.OWN_ACCOUNT, Permission.OBSERVE})
 GRANTS: dict[Role, frozenset[Permission]] = {
+    Role.OBSERVER: frozenset({Permission.OBSERVE, Permission.OWN_ACCOUNT}),
     Role.TRAINEE: _EVERYONE,
     Role.RESEARCHER: _EVERYONE | {Permission.READ_ALL, Permission.UPLOAD_MODELS},
     Role.ADMIN: frozenset(Permission),

@@ -33,6 +33,9 @@ class AttentionGuard:
         self.unattended_at: int | None = None
         """The step whose countdown ran out with nobody there, so the session paused (until resumed;
         kept in memory only: a restart forgets it, the session stays paused)."""
+        self.said: Notice | None = None
+        """What the session said when the world stopped it (an emergency stop, the robot); until
+        resumed, in memory only (the steps' ``robot_status`` keep what happened)."""
 
     @classmethod
     def of(
@@ -99,11 +102,16 @@ class AttentionGuard:
         """The countdown of ``step`` ran out with no page open and visible and no client following."""
         self.unattended_at = step
 
+    def say(self, kind: NoticeKind, step: int, message: str) -> None:
+        """Tell the supervisor why the session paused (an emergency stop, the robot), until resumed."""
+        self.said = Notice(kind, step, message)
+
     def resumed(self) -> None:
         """The supervisor is back: time-outs count again from none."""
         self.timeouts = 0
         self.paused_at = None
         self.unattended_at = None
+        self.said = None
 
     def figures(self) -> Attention:
         """The rolling figures and the notices they call for."""
@@ -152,3 +160,5 @@ class AttentionGuard:
                 "of the session was open and visible, so the robot's proposal did not run. Resume it "
                 "when you are ready.",
             )
+        if self.said is not None:
+            yield self.said

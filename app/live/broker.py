@@ -21,7 +21,9 @@ from typing import Any, Literal
 
 from app.live.errors import TooManyStreams
 
-EventKind = Literal["snapshot", "step", "proposal", "status", "exclusion"]
+EventKind = Literal[
+    "snapshot", "step", "proposal", "status", "exclusion", "performing", "performed", "observation"
+]
 
 #: A stream that falls this far behind is dropped; its browser reconnects and gets a snapshot.
 MAX_BACKLOG = 1000

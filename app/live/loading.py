@@ -8,10 +8,10 @@ while the server was down (the proposal never ran, so the supervisor gets a whol
 from __future__ import annotations
 
 from dataclasses import replace
-from datetime import datetime
+from datetime import datetime, timedelta
 
 from app.domain import Status
-from app.live.session import LiveSession, PendingProposal
+from app.live.session import LiveSession, PendingProposal, Performing
 from app.sessions.build import prior_sessions, resume_interaction
 from app.store import Store
 from app.store.records import Pending
@@ -31,6 +31,28 @@ def rebuild(
     history = store.steps(session_id, start=max(0, info.step_count - history_steps))
     setbacks = store.setbacks([session_id, *prior_sessions(store, info)])
     live = LiveSession(info, interaction, history, history_steps, setbacks=setbacks)
+    if info.spec.observed:
+        latest = store.observations(session_id, latest=1)
+        live.latest = latest[0] if latest else None
+    if live.waits_for_world and info.step_count > 0 and info.pending is None and history:
+        # The last step was stored and its action went out; the world had not answered (or the
+        # answer was not stored): the session goes on from there (the service says what it does).
+        last = history[-1]
+        assert last.proposal_id is not None
+        answered = not info.spec.robot.answers
+        live.performing = Performing(
+            last.step,
+            last.proposal_id,
+            last.executed_action,
+            now,
+            delivered=answered,
+            done_at=now if answered else None,
+            settle_by=now + timedelta(seconds=info.spec.settle_s) if answered else None,
+        )
+        return live, False
+    if not live.can_propose:
+        return live, False  # an observed child nobody has coded yet
+    live.observe_latest()
     proposal = live.make_proposal(now)
     if info.status is Status.PAUSED:
         live.proposal = replace(proposal, deadline=None)

@@ -29,11 +29,21 @@ import threading
 from collections.abc import Callable, Iterator, Sequence
 from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import replace
-from datetime import UTC, datetime
+from datetime import UTC, datetime, timedelta
 from typing import Any, ParamSpec, TypeVar
 
 from app.config import DECISION_WORKERS
-from app.domain import Action, Decision, SessionSpec, Status, StepInput
+from app.domain import (
+    STATE_NAMES,
+    Action,
+    Decision,
+    NoticeKind,
+    ObservedBy,
+    RobotStatus,
+    SessionSpec,
+    Status,
+    StepInput,
+)
 from app.engine import StepRecord
 from app.live.broker import Broker, Event, EventKind
 from app.live.clock import Clock, SystemClock
@@ -42,20 +52,64 @@ from app.live.loading import rebuild
 from app.live.policies import AttentionPause, Policy
 from app.live.presence import Presence
 from app.live.registry import Registry
-from app.live.session import Exclusion, LiveSession, Outcome, PendingProposal, judge_repeat, step_of
+from app.live.robots import Robots, RobotUnreachable
+from app.live.session import (
+    Exclusion,
+    LiveSession,
+    Outcome,
+    PendingProposal,
+    Performing,
+    judge_repeat,
+    step_of,
+)
 from app.live.snapshot import Snapshot
 from app.live.timer import DeadlineTimer
+from app.robot.mqtt import Incoming
 from app.sessions.build import prior_sessions, start_session
 from app.sessions.coaching import expert_action
 from app.sessions.model_files import ModelShelf
-from app.store import InvalidSpec, SessionInfo, StepNotRun, StorageUnavailable, Store, StoreError
+from app.store import (
+    InvalidSpec,
+    Observation,
+    SessionInfo,
+    SessionNotFound,
+    StepNotRun,
+    StorageUnavailable,
+    Store,
+    StoreError,
+)
 
 log = logging.getLogger(__name__)
 T = TypeVar("T")
 P = ParamSpec("P")
 
-#: The longest reason an exclusion may give.
+#: The longest reason an exclusion may give (and the longest detail of a robot's failure kept).
 REASON_MAX = 500
+#: The longest name of who coded an observation.
+CODER_MAX = 64
+
+
+def observed_state(state: Sequence[float] | dict[str, Any]) -> tuple[float, float, float]:
+    """An observation's (performance, engagement, motivation), each a number in [0, 1];
+    :class:`InvalidRequest` names what is wrong."""
+    if isinstance(state, dict):
+        unknown = sorted(set(state) - set(STATE_NAMES))
+        missing = [name for name in STATE_NAMES if name not in state]
+        if unknown or missing:
+            parts = ([f"unknown {', '.join(unknown)}"] if unknown else []) + (
+                [f"missing {', '.join(missing)}"] if missing else []
+            )
+            raise InvalidRequest(f"an observation has {', '.join(STATE_NAMES)}: {'; '.join(parts)}")
+        values = [state[name] for name in STATE_NAMES]
+    else:
+        values = list(state)
+        if len(values) != len(STATE_NAMES):
+            raise InvalidRequest(f"an observation has {len(STATE_NAMES)} values, got {len(values)}")
+    for name, value in zip(STATE_NAMES, values, strict=True):
+        number = isinstance(value, int | float) and not isinstance(value, bool)
+        if not number or not 0.0 <= float(value) <= 1.0:
+            raise InvalidRequest(f"{name} must be a number in [0, 1], got {value!r}")
+    return (float(values[0]), float(values[1]), float(values[2]))
 
 
 class LiveService:
@@ -76,8 +130,11 @@ class LiveService:
         shelf: ModelShelf | None = None,
         policies: Sequence[Policy] = (AttentionPause(),),
         presence: Presence | None = None,
+        robots: Robots | None = None,
     ) -> None:
         self.store = store
+        self.robots = robots or Robots(on_message=self._from_robot, on_connection=self._broker_changed)
+        """Where actions go and what robots and sensors send back (:mod:`app.live.robots`)."""
         self.presence = presence or Presence()
         """Which pages and clients are there (:mod:`app.live.presence`): each step records whether a
         page watched it; the :class:`~app.live.presence.Unattended` policy asks it at a deadline."""
@@ -112,6 +169,7 @@ class LiveService:
         self._executor.shutdown(wait=True, cancel_futures=True)
         for policy in self.policies:
             policy.stop()
+        self.robots.close()
         self.broker.close()
 
     # == reads: no step, no commit, no event ======================================================
@@ -125,6 +183,27 @@ class LiveService:
         """Who created the session (from memory if it is live); :class:`SessionNotFound` if none."""
         live = self.registry.get(session_id)
         return live.owner if live is not None else self.store.get_session(session_id).owner
+
+    def observers(self, session_id: str) -> tuple[str, ...]:
+        """Who the session was given to, to code its child (from memory if it is live)."""
+        live = self.registry.get(session_id)
+        return live.stored.observers if live is not None else self.store.get_session(session_id).observers
+
+    def give_to_observers(self, session_id: str, usernames: Sequence[str]) -> SessionInfo:
+        """Give the session to these people to code its child on the observer page (replacing
+        whom it was given to); :class:`InvalidRequest` names someone who is not here."""
+        with self._locked(session_id) as live:
+            try:
+                info = self.store.set_observers(session_id, usernames)
+            except (StorageUnavailable, SessionNotFound):
+                raise
+            except StoreError as exc:
+                raise InvalidRequest(str(exc)) from None
+            if live is None:
+                return info
+            live.info = replace(live.stored, observers=info.observers)
+            self._publish(live, "status", live.info)
+            return live.info
 
     def list_sessions(
         self, *, owner: str | None = None, limit: int | None = None, offset: int = 0, **filters: Any
@@ -153,7 +232,15 @@ class LiveService:
                 start = max(0, info.step_count - self.history_steps)
                 return Snapshot(0, info, None, self.store.steps(session_id, start=start), self._now())
             proposal = live.proposal if live.status is Status.RUNNING else None
-            return Snapshot(live.seq, live.info, proposal, list(live.history), self._now())
+            return Snapshot(
+                live.seq,
+                live.info,
+                proposal,
+                list(live.history),
+                self._now(),
+                performing=live.performing,
+                latest=live.latest,
+            )
 
     def history(self, session_id: str) -> list[StepRecord]:
         """Every executed step of a session, from the log."""
@@ -181,9 +268,11 @@ class LiveService:
             live = LiveSession(info, interaction, (), self.history_steps, setbacks=setbacks)
             # Nobody else can reach it before it is in the registry: no lock needed until then.
             self._seen(live.id)
-            first = live.make_proposal(self._now())
-            self.presence.started(live.id, first.proposal_id)  # whoever created it is there for it
-            self._propose(live, first)
+            self.robots.follow(live.id, spec.robot)
+            if live.can_propose:  # an observed child waits for its first observation
+                first = live.make_proposal(self._now())
+                self.presence.started(live.id, first.proposal_id)  # whoever created it is there for it
+                self._propose(live, first)
             self.registry.add(live)
             return live.info
 
@@ -275,6 +364,13 @@ class LiveService:
             if live.status is Status.PAUSED:
                 for policy in self.policies:
                     policy.may_start(live.owner)
+                out = live.performing
+                robot = live.stored.spec.robot
+                if out is not None and not out.done and not self.robots.reachable(robot):
+                    raise Conflict(
+                        f"the robot cannot be reached (the broker at {robot.broker} is not connected): "
+                        f"the action of step {out.step} is still to be sent, so the session stays paused"
+                    )
             info = self._change_status(live, Status.RUNNING)
             if live.proposal is not None:  # whoever resumed it is there for the proposal it shows
                 self.presence.started(live.id, live.proposal.proposal_id)
@@ -293,10 +389,12 @@ class LiveService:
         return info
 
     def expire_due(self) -> int:
-        """Run every time-out that is due now, in this thread; how many ran (the timer does this
-        on the live workers, session by session; tests call it by hand)."""
+        """Run every time-out that is due now, in this thread; how many steps ran (the timer does
+        this on the live workers, session by session; tests call it by hand). A robot's overdue
+        answer and an observed child's settle time are due here too (they run no step)."""
         now = self._now()
-        return sum(self._time_out(live.id) for live in self.registry.all() if live.due(now))
+        due = [live.id for live in self.registry.all() if live.due(now) or live.world_due(now)]
+        return sum(self._time_out(session_id) for session_id in due)
 
     def forget(self, session_id: str) -> None:
         """Drop a session from memory (its next use rebuilds it from the log; leases: another
@@ -304,6 +402,280 @@ class LiveService:
         live = self.registry.get(session_id)
         if live is not None:
             self.registry.evict(live)
+
+    # == the world: observations, the robot, the emergency stop ===================================
+
+    def observe(
+        self,
+        session_id: str,
+        state: Sequence[float] | dict[str, Any],
+        *,
+        source: ObservedBy,
+        coder: str | None = None,
+    ) -> Observation:
+        """Keep an observation of an observed child (stored first): the next proposal is made on
+        the latest; the first one after a step's action is done is that step's state after.
+
+        ``state``: (performance, engagement, motivation) or a dict of them, each in [0, 1];
+        :class:`InvalidRequest` otherwise, :class:`Conflict` for a simulated child or an ended
+        session; nothing is stored then."""
+        values = observed_state(state)
+        if coder is not None and not (isinstance(coder, str) and 0 < len(coder.strip()) <= CODER_MAX):
+            raise InvalidRequest(f"coder must be 1 to {CODER_MAX} characters of text, got {coder!r}")
+        with self._session(session_id, change=True) as live:
+            if not live.stored.spec.observed:
+                raise Conflict("the session's child is simulated: it takes no observations")
+            observation = Observation(self._now(), values, ObservedBy(source), coder and coder.strip())
+            self.store.add_observation(live.id, observation)
+            live.latest = observation
+            self._publish(live, "observation", observation)
+            out = live.performing
+            if out is not None and out.done_at is not None and out.done_at <= observation.at:
+                self._finish(live, state_after=observation.state, status=out.robot_status, at=out.done_at)
+            elif live.proposal is None and out is None and live.status is Status.RUNNING:
+                live.observe_latest()  # the first observation: the session's first proposal
+                first = live.make_proposal(self._now())
+                self.presence.started(live.id, first.proposal_id)
+                self._propose(live, first)
+            return observation
+
+    def robot_answered(
+        self, session_id: str, step: int, status: RobotStatus | str, detail: str | None = None
+    ) -> Performing:
+        """The robot (or the operator) answers the action of ``step``: ``done`` or ``failed``.
+
+        :class:`Conflict` when ``step`` is not the action out now (a late, repeated or foreign
+        answer: the MQTT side logs it and moves on); a failure pauses the session and says so."""
+        try:
+            answer = RobotStatus.parse(status, what="robot answer")
+        except ValueError as exc:
+            raise InvalidRequest(str(exc)) from None
+        if answer not in (RobotStatus.DONE, RobotStatus.FAILED):
+            raise InvalidRequest(f"a robot answers done or failed, not {answer}")
+        if detail is not None and not isinstance(detail, str):
+            raise InvalidRequest(f"detail must be text, got {type(detail).__name__}")
+        with self._session(session_id, change=True) as live:
+            out = live.performing
+            if out is None or out.step != step or out.done:
+                now_out = (
+                    "none" if out is None else f"step {out.step}'s" + (" (answered)" if out.done else "")
+                )
+                raise Conflict(f"step {step} is not the action the robot is performing (that is {now_out})")
+            now = self._now()
+            detail = None if detail is None else detail.strip()[:REASON_MAX] or None
+            if answer is RobotStatus.FAILED:
+                latest = live.latest.state if live.latest is not None else None
+                self._finish(live, state_after=latest, status=answer, at=now)
+                words = f": {detail}" if detail else ""
+                live.guard.say(
+                    NoticeKind.ROBOT,
+                    step,
+                    f"The robot could not perform {out.action.label} (step {step}){words}. "
+                    "The session paused: check the robot, then resume.",
+                )
+                self._change_status(live, Status.PAUSED)
+                return replace(out, done_at=now, robot_status=answer, detail=detail)
+            done = replace(out, done_at=now, robot_status=answer, answer_by=None)
+            if not live.stored.spec.observed:
+                self._finish(live, state_after=None, status=answer, at=now)
+                return done
+            live.performing = replace(done, settle_by=now + self._settle(live))
+            self._publish(live, "performing", live.performing)
+            self._schedule_at(live.id, live.performing.settle_by)
+            return live.performing
+
+    def emergency_stop(self, session_id: str, *, by: str | None = None) -> SessionInfo:
+        """Tell the robot to stop now, pause the session, and say so on every page of it.
+
+        The action in progress (if any) is recorded as ``stopped``. Works whatever the session is
+        doing; an ended session is a :class:`Conflict`."""
+        with self._session(session_id, change=True) as live:
+            now = self._now()
+            told = self.robots.stop(live.id, live.stored.spec.robot, by=by)
+            out = live.performing
+            step = live.interaction.step_index
+            if out is not None:
+                step = out.step
+                if not out.done:
+                    latest = live.latest.state if live.latest is not None else None
+                    self._finish(live, state_after=latest, status=RobotStatus.STOPPED, at=now)
+            robot = "the robot was told to stop" if told else "the robot could NOT be told (check it by hand)"
+            live.guard.say(
+                NoticeKind.STOPPED,
+                step,
+                f"Emergency stop by {by or 'someone'} at {now:%H:%M:%S}: {robot} and the session "
+                "paused. Resume when it is safe.",
+            )
+            if live.status is Status.RUNNING:
+                self._change_status(live, Status.PAUSED)
+            else:
+                self._publish(live, "status", live.info)
+            return live.info
+
+    def _perform(self, live: LiveSession, record: StepRecord) -> None:
+        """The committed step's action goes out: to the robot, the operator, or (no robot) straight on."""
+        now = self._now()
+        assert record.proposal_id is not None
+        out = Performing(record.step, record.proposal_id, record.executed_action, now, delivered=False)
+        if not live.stored.spec.robot.answers:  # an observed child, no robot: watch what it does
+            live.performing = replace(out, delivered=True, done_at=now, settle_by=now + self._settle(live))
+            self._publish(live, "performing", live.performing)
+            self._schedule_at(live.id, live.performing.settle_by)
+            return
+        live.performing = out
+        self._deliver(live)
+
+    def _deliver(self, live: LiveSession) -> None:
+        """Send the action out now (again, after a pause: the robot performs a step once);
+        the session pauses and says so when the robot cannot be reached."""
+        out = live.performing
+        assert out is not None and not out.done
+        robot = live.stored.spec.robot
+        try:
+            self.robots.deliver(live.id, robot, out)
+        except RobotUnreachable as exc:
+            live.performing = replace(out, delivered=False, answer_by=None)
+            live.guard.say(
+                NoticeKind.ROBOT,
+                out.step,
+                f"The action of step {out.step} ({out.action.label}) could not be sent to the robot: "
+                f"{exc}. Nothing runs until it is; resume when the robot can be reached.",
+            )
+            self._publish(live, "performing", live.performing)
+            if live.status is Status.RUNNING:
+                self._change_status(live, Status.PAUSED)
+            return
+        now = self._now()
+        timeout = timedelta(seconds=robot.robot_timeout_s)
+        live.performing = replace(out, delivered=True, sent_at=now, answer_by=now + timeout)
+        self._publish(live, "performing", live.performing)
+        if live.status is Status.RUNNING:
+            self._schedule_at(live.id, live.performing.answer_by)
+
+    def _world_overdue(self, live: LiveSession) -> None:
+        """The robot did not answer in time (the session pauses), or an observed child's settle
+        time passed with no fresh observation (the latest one is the state after)."""
+        out = live.performing
+        assert out is not None
+        latest = live.latest.state if live.latest is not None else None
+        if out.done:
+            self._finish(live, state_after=latest, status=out.robot_status, at=out.done_at)
+            return
+        self._finish(live, state_after=latest, status=RobotStatus.TIMEOUT, at=None)
+        timeout = live.stored.spec.robot.robot_timeout_s
+        live.guard.say(
+            NoticeKind.ROBOT,
+            out.step,
+            f"The robot did not answer the action of step {out.step} ({out.action.label}) within "
+            f"{timeout:g} s. The session paused: check the robot, then resume.",
+        )
+        self._change_status(live, Status.PAUSED)
+
+    def _finish(
+        self,
+        live: LiveSession,
+        *,
+        state_after: tuple[float, float, float] | None,
+        status: RobotStatus | None,
+        at: datetime | None,
+    ) -> None:
+        """The world has answered the last step: store what came back, with the next proposal."""
+        out = live.performing
+        assert out is not None
+        now = self._now()
+        spec = live.stored.spec
+        try:
+            if spec.observed:
+                live.observe_latest()
+            proposal = live.make_proposal(now) if not spec.observed or live.latest is not None else None
+            if proposal is not None and live.status is not Status.RUNNING:
+                proposal = replace(proposal, deadline=None)
+            record, info = self.store.finish_step(
+                live.id,
+                out.step,
+                state_after=state_after if spec.observed else None,
+                robot_status=status,
+                robot_done_at=at,
+                next_pending=proposal,
+            )
+        except Exception:
+            self.registry.evict(live)  # the interaction moved on without the commit: rebuild it
+            raise
+        live.finished(record, proposal, info)
+        self._publish(live, "performed", (record, live.info))
+        if proposal is not None and live.status is Status.RUNNING:
+            self.presence.started(live.id, proposal.proposal_id)
+            self._publish(live, "proposal", proposal)
+            self._schedule(live.id, proposal)
+
+    def _settle(self, live: LiveSession) -> timedelta:
+        return timedelta(seconds=live.stored.spec.settle_s)
+
+    def _from_robot(self, incoming: Incoming) -> None:
+        # On the MQTT client's thread: the work runs on a live worker.
+        with contextlib.suppress(RuntimeError):  # the executor is shutting down
+            self.submit(self._take_from_robot, incoming)
+
+    def _take_from_robot(self, incoming: Incoming) -> None:
+        where = f"session {incoming.session_id}: {incoming.kind} message"
+        if incoming.error is not None or incoming.payload is None:
+            log.warning("%s ignored: %s", where, incoming.error)
+            return
+        payload = incoming.payload
+        try:
+            if incoming.kind == "done":
+                step = payload.get("step")
+                if not isinstance(step, int) or isinstance(step, bool):
+                    raise InvalidRequest(f"step must be a whole number, got {step!r}")
+                status = payload.get("status")
+                if not isinstance(status, str):
+                    raise InvalidRequest(f"status must be done or failed, got {status!r}")
+                self.robot_answered(incoming.session_id, step, status, payload.get("detail"))
+            else:
+                coder = payload.get("coder")
+                state = {k: v for k, v in payload.items() if k != "coder"}
+                self.observe(incoming.session_id, state, source=ObservedBy.MQTT, coder=coder)
+        except (Conflict, InvalidRequest, StoreError) as exc:
+            log.warning("%s ignored: %s", where, exc)
+        except Exception:
+            log.exception("%s failed", where)
+
+    def _broker_changed(self, url: str, connected: bool) -> None:
+        # On the MQTT client's thread.
+        with contextlib.suppress(RuntimeError):
+            self.submit(self._take_broker_change, url, connected)
+
+    def _take_broker_change(self, url: str, connected: bool) -> None:
+        """The broker went away (every session on it pauses) or came back (they say so)."""
+        for live in self.registry.all():
+            robot = live.stored.spec.robot
+            if robot.broker != url:
+                continue
+            try:
+                with self._locked(live.id, change=True, load=False, asked=False) as held:
+                    if held is None or held.status is Status.ENDED:
+                        continue
+                    step = held.interaction.step_index
+                    if not connected:
+                        held.guard.say(
+                            NoticeKind.ROBOT,
+                            step,
+                            f"The MQTT broker at {url} went away: the session paused, and no action "
+                            "runs until it is back.",
+                        )
+                        if held.status is Status.RUNNING:
+                            self._change_status(held, Status.PAUSED)
+                        else:
+                            self._publish(held, "status", held.info)
+                    elif held.status is Status.PAUSED and held.guard.said is not None:
+                        held.guard.say(
+                            NoticeKind.ROBOT,
+                            step,
+                            f"The MQTT broker at {url} is back: resume the session to go on.",
+                        )
+                        self._publish(held, "status", held.info)
+            except Exception:
+                log.exception("session %s: could not take in the broker's change", live.id)
 
     # == the one way to a session =================================================================
 
@@ -357,8 +729,22 @@ class LiveService:
                 policy.dropped(session_id)
             return None
         live, fresh = rebuilt
-        assert live.proposal is not None
+        self.robots.follow(live.id, live.stored.spec.robot)
         # Not in the registry yet (it keeps this session's other callers waiting): no lock needed.
+        out = live.performing
+        if out is not None and not out.done and live.status is Status.RUNNING:
+            # The server stopped while the action was out: nobody knows whether it ran. Say so.
+            live.guard.say(
+                NoticeKind.ROBOT,
+                out.step,
+                f"The server restarted while the robot had the action of step {out.step} "
+                f"({out.action.label}). Check the robot; resuming sends the action again.",
+            )
+            self._change_status(live, Status.PAUSED)
+        elif out is not None and live.status is Status.RUNNING:
+            self._schedule_at(live.id, out.settle_by)
+        if live.proposal is None:
+            return live
         if fresh:
             self._propose(live, live.proposal)
         elif live.status is Status.RUNNING:
@@ -394,8 +780,17 @@ class LiveService:
         if status is Status.RUNNING and pending is not None:
             self._publish(live, "proposal", pending)
             self._schedule(live.id, pending)
+        out = live.performing
+        if status is Status.RUNNING and out is not None:  # the world's turn goes on where it stopped
+            if not out.done:
+                self._deliver(live)  # again: the robot performs a repeated step once
+            else:
+                live.performing = replace(out, settle_by=now + self._settle(live))
+                self._publish(live, "performing", live.performing)
+                self._schedule_at(live.id, live.performing.settle_by)
         if status is Status.ENDED:
             self.registry.evict(live)
+            self.robots.unfollow(live.id, live.stored.spec.robot)
             for policy in self.policies:
                 policy.dropped(live.id)
         return live.info
@@ -434,8 +829,11 @@ class LiveService:
         # The session with the guard's figures is built for a stream that follows it, and only then:
         # an event is for the streams there are (a later one starts from a snapshot; events.py).
         self._publish(live, "step", (record, live.info if self.broker.subscribers(live.id) else live.stored))
-        self._publish(live, "proposal", next_proposal)
-        self._schedule(live.id, next_proposal)
+        if next_proposal is None:
+            self._perform(live, record)  # the action goes out; the next proposal waits for the world
+        else:
+            self._publish(live, "proposal", next_proposal)
+            self._schedule(live.id, next_proposal)
         then = {policy.after_step(live, record) for policy in self.policies}
         if Status.ENDED in then:
             self._change_status(live, Status.ENDED)
@@ -448,6 +846,9 @@ class LiveService:
     def _time_out(self, session_id: str) -> int:
         """Run the pending proposal if its deadline passed; how many steps ran (0 or 1)."""
         with self._locked(session_id, change=True, load=False, asked=False) as live:
+            if live is not None and live.world_due(self._now()):
+                self._world_overdue(live)
+                return 0
             if live is None or not live.due(self._now()):
                 return 0  # decided, paused or ended meanwhile: a stale deadline does nothing
             if not all(policy.at_deadline(live) for policy in self.policies):
@@ -488,8 +889,11 @@ class LiveService:
         self.broker.publish(Event(live.id, live.next_seq(), kind, data))
 
     def _schedule(self, session_id: str, proposal: PendingProposal) -> None:
-        if proposal.deadline is not None:
-            self._timer.schedule(proposal.deadline.timestamp(), session_id)
+        self._schedule_at(session_id, proposal.deadline)
+
+    def _schedule_at(self, session_id: str, at: datetime | None) -> None:
+        if at is not None:
+            self._timer.schedule(at.timestamp(), session_id)
 
     def _seen(self, session_id: str) -> None:
         for policy in self.policies:

@@ -38,7 +38,9 @@ from app.domain import (
     Condition,
     Decision,
     DecisionKind,
+    ObservedBy,
     ProposalWarning,
+    RobotStatus,
     Status,
     StepInput,
     WaitReason,
@@ -48,7 +50,7 @@ from app.live.attention import AttentionGuard
 from app.live.errors import Conflict, InvalidRequest, TooLate
 from app.sessions.countdown import window_for
 from app.sessions.warnings import WarningIndex
-from app.store import SessionInfo
+from app.store import Observation, SessionInfo
 
 #: Decisions remembered per session for idempotent repeats (older ones are looked up in the log).
 REMEMBERED_DECISIONS = 256
@@ -107,6 +109,37 @@ class PendingProposal:
 
 
 @dataclass(frozen=True, slots=True)
+class Performing:
+    """The last step's action, out in the world: the next proposal waits for it (``docs/robots.md``).
+
+    A robot (or an operator) answers ``done`` or ``failed`` by ``answer_by``; with an observed child
+    the step's state after is then the first observation that comes, or the latest at ``settle_by``.
+    """
+
+    step: int
+    proposal_id: str
+    action: Action
+    sent_at: datetime
+    """When the action was handed to the robot (or the operator), or, with no robot, decided."""
+    delivered: bool
+    """The robot has it (the broker acknowledged it; an operator's page shows it at once)."""
+    answer_by: datetime | None = None
+    """Without an answer by then the session pauses (``None``: no answer awaited, or paused)."""
+    done_at: datetime | None = None
+    """When the robot said it was done (with no robot: when the step was decided)."""
+    robot_status: RobotStatus | None = None
+    detail: str | None = None
+    """What the robot said about a failure."""
+    settle_by: datetime | None = None
+    """Observed child, action done: with no fresh observation by then, the latest one is the state after."""
+
+    @property
+    def done(self) -> bool:
+        """The action has been performed (or has no robot to wait for)."""
+        return self.done_at is not None
+
+
+@dataclass(frozen=True, slots=True)
 class Outcome:
     """A decided (or timed-out) step and the proposal that follows it."""
 
@@ -150,6 +183,12 @@ class LiveSession:
         self.warnings = WarningIndex()
         self.warnings.observe_all(setbacks)
         self._info = info
+        self.performing: Performing | None = None
+        """The last step's action while it is out in the world (a robot, an observed child)."""
+        self.latest: Observation | None = None
+        """The latest observation of an observed child (``None``: none yet, or simulated)."""
+        self.shown_from: tuple[ObservedBy, str | None] = (ObservedBy.SIMULATED, None)
+        """Who gave the state the interaction proposes on (and who coded it)."""
 
     @property
     def info(self) -> SessionInfo:
@@ -177,6 +216,36 @@ class LiveSession:
     def owner(self) -> str | None:
         """Who created the session (never changes; read without the lock)."""
         return self._info.owner
+
+    # -- the world: observations and the robot ---------------------------------------------------
+
+    @property
+    def waits_for_world(self) -> bool:
+        """Each step's action goes out and its outcome comes back before the next proposal."""
+        spec = self._info.spec
+        return spec.observed or spec.robot.answers
+
+    @property
+    def can_propose(self) -> bool:
+        """Nothing is out in the world and, for an observed child, someone has coded them."""
+        if self.performing is not None:
+            return False
+        return not self._info.spec.observed or self.latest is not None
+
+    def observe_latest(self) -> None:
+        """Show the interaction the latest observation: the next proposal is made on it."""
+        if self.latest is not None:
+            self.interaction.observe(self.latest.state)
+            self.shown_from = (self.latest.source, self.latest.coder)
+
+    def world_due(self, now: datetime) -> bool:
+        """The robot's answer is overdue, or an observed child's settle time has passed."""
+        p = self.performing
+        if self.status is not Status.RUNNING or p is None:
+            return False
+        if not p.done:
+            return p.answer_by is not None and p.answer_by <= now
+        return p.settle_by is not None and p.settle_by <= now
 
     # -- proposals ---------------------------------------------------------------------------
 
@@ -210,11 +279,15 @@ class LiveSession:
             waits_because=waits,
         )
 
-    def restarted(self, now: datetime) -> PendingProposal:
+    def restarted(self, now: datetime) -> PendingProposal | None:
         """The pending proposal with its countdown starting again ``now`` (resume: the supervisor is
-        back, so the attention guard counts time-outs again from none)."""
+        back, so the attention guard counts time-outs again from none); ``None`` while the world
+        has the session's turn (an action out, an observed child not yet coded)."""
         self.guard.resumed()
         if self.proposal is None:
+            if not self.can_propose:
+                return None
+            self.observe_latest()
             return self.make_proposal(now)
         window = self.proposal.window_s
         deadline = None if window is None else now + timedelta(seconds=window)
@@ -275,8 +348,9 @@ class LiveSession:
         *,
         input: StepInput | None = None,
         watched: bool | None = None,
-    ) -> tuple[StepRecord, PendingProposal]:
-        """Run the pending proposal's step with ``answer``; the record and the next proposal.
+    ) -> tuple[StepRecord, PendingProposal | None]:
+        """Run the pending proposal's step with ``answer``; the record and the next proposal
+        (``None`` when the action must go out into the world first: :attr:`waits_for_world`).
 
         The interaction moves on (the learner has learnt): if committing what this returns fails,
         the session must be dropped and rebuilt from its log.
@@ -294,11 +368,13 @@ class LiveSession:
             decided_by=decided_by,
             input=input,
             watched=watched,
+            state_source=self.shown_from[0],
+            state_coder=self.shown_from[1],
         )
         # The next proposal's window and warnings already know this step.
         self.guard.observe(record)
         self.warnings.observe(self.id, record)
-        return record, self.make_proposal(decided_at)
+        return record, None if self.waits_for_world else self.make_proposal(decided_at)
 
     def excluded(self, record: StepRecord, changed: bool) -> Exclusion:
         """Take in a step whose exclusion is now durable: forget it, keep the stored record."""
@@ -313,7 +389,19 @@ class LiveSession:
                 self.decided[record.proposal_id or ""] = Outcome(record, outcome.next_proposal)
         return Exclusion(record, self.interaction.forgets)
 
-    def committed(self, record: StepRecord, next_proposal: PendingProposal, info: SessionInfo) -> Outcome:
+    def finished(self, record: StepRecord, next_proposal: PendingProposal | None, info: SessionInfo) -> None:
+        """Take in the last step completed by the world (now durable) and the proposal after it."""
+        self.info = info
+        self.performing = None
+        self.proposal = next_proposal
+        if self.history and self.history[-1].step == record.step:
+            self.history[-1] = record
+        if record.proposal_id is not None and record.proposal_id in self.decided:
+            self.decided[record.proposal_id] = Outcome(record, next_proposal)
+
+    def committed(
+        self, record: StepRecord, next_proposal: PendingProposal | None, info: SessionInfo
+    ) -> Outcome:
         """Take in a step that is now durable, with the session as its transaction left it."""
         self.info = info
         self.history.append(record)

@@ -6,8 +6,8 @@ from dataclasses import dataclass
 from datetime import datetime
 
 from app.engine import StepRecord
-from app.live.session import PendingProposal
-from app.store import SessionInfo
+from app.live.session import PendingProposal, Performing
+from app.store import Observation, SessionInfo
 
 
 @dataclass(frozen=True, slots=True)
@@ -19,3 +19,7 @@ class Snapshot:
     proposal: PendingProposal | None
     history: list[StepRecord]
     server_time: datetime
+    performing: Performing | None = None
+    """The last step's action while it is out in the world (``docs/robots.md``)."""
+    latest: Observation | None = None
+    """An observed child's latest observation."""

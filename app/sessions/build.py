@@ -22,12 +22,15 @@ from app.domain import InvalidSpec, SessionSpec
 from app.engine import Interaction, SavesState, StepRecord
 from app.learner import make_learner
 from app.sessions.model_files import ModelShelf, dumps, load_model, loads
+from app.sessions.observed import ObservedChild
 from app.sim.child import PROFILES, ChildEnv, ChildProfile, ProfileChange, ThresholdDrift
 from app.store import SessionInfo, Store, StoreError
 
 
-def make_env(spec: SessionSpec) -> ChildEnv:
-    """The session's simulated child."""
+def make_env(spec: SessionSpec) -> ChildEnv | ObservedChild:
+    """The session's child: simulated, or observed (its state comes from people and sensors)."""
+    if spec.observed:
+        return ObservedChild()
     motivation, engagement = spec.thresholds
     change = None
     if spec.change_at is not None and spec.change_to is not None:
@@ -164,10 +167,13 @@ def _replay(interaction: Interaction, store: Store, session_id: str) -> tuple[in
         if excluded.excluded_before_step is not None and excluded.excluded_before_step >= start:
             forget[excluded.excluded_before_step].append(excluded)
     records = store.steps(session_id, start=start)
+    observed = isinstance(interaction.env, ObservedChild)
     for record in records:
         try:
             for excluded in forget.pop(record.step, ()):
                 interaction.exclude(excluded)
+            if observed:  # each proposal was made on the observation of its time
+                interaction.observe(record.state)
             interaction.replay(record)
         except ValueError as err:
             raise StoreError(f"cannot resume session {session_id}: {err}") from err

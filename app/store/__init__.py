@@ -16,7 +16,7 @@ from app.store.errors import (
     StorageUnavailable,
     StoreError,
 )
-from app.store.records import Pending, PendingLike, SessionInfo
+from app.store.records import Observation, Pending, PendingLike, SessionInfo
 from app.store.repository import Store
 
 __all__ = [
@@ -26,6 +26,7 @@ __all__ = [
     "Database",
     "IncompatibleDatabase",
     "InvalidSpec",
+    "Observation",
     "Pending",
     "PendingLike",
     "SessionInfo",

@@ -40,7 +40,10 @@ from app.domain import (
     Condition,
     CountdownPolicy,
     DecisionKind,
+    ObservedBy,
+    RobotStatus,
     Role,
+    StateSource,
     Status,
     StepInput,
     SupervisorKind,
@@ -96,6 +99,7 @@ class SessionModel(Base):
         CheckConstraint(sql_in("supervisor_kind", SupervisorKind), name="supervisor_kind"),
         CheckConstraint(sql_in("condition", Condition), name="condition"),
         CheckConstraint(sql_in("countdown_policy", CountdownPolicy), name="countdown_policy"),
+        CheckConstraint(sql_in("source", StateSource), name="source"),
         CheckConstraint("step_count >= 0", name="step_count"),
         Index("ix_sessions_created_at", "created_at"),
     )
@@ -141,6 +145,13 @@ class SessionModel(Base):
     drift_steps: Mapped[int] = mapped_column(Integer())
     observation_noise: Mapped[float] = mapped_column(Double())
     """The learner's view of the child is blurred by this noise (0 for every session from before)."""
+    source: Mapped[str] = mapped_column(String(10))
+    """Where the child's state comes from (``StateSource``; ``simulated`` for every session from before)."""
+    settle_s: Mapped[float] = mapped_column(Double())
+    robot: Mapped[dict[str, Any] | None] = mapped_column(JSON())
+    """Where the action goes (``RobotSettings``); ``None``: the simulated child only (older sessions)."""
+    observers: Mapped[list[str] | None] = mapped_column(JSON())
+    """The usernames the owner gave the session to, to code its child (``None``: nobody else)."""
 
 
 class StepModel(Base):
@@ -154,6 +165,8 @@ class StepModel(Base):
         CheckConstraint("step >= 0", name="step"),
         CheckConstraint(f"expert_action BETWEEN 0 AND {N_ACTIONS - 1}", name="expert_action"),
         CheckConstraint(sql_in("input", StepInput), name="input"),
+        CheckConstraint(sql_in("state_source", ObservedBy), name="state_source"),
+        CheckConstraint(sql_in("robot_status", RobotStatus), name="robot_status"),
     )
 
     session_id: Mapped[str] = mapped_column(
@@ -197,6 +210,35 @@ class StepModel(Base):
     """How the decision reached the server (``StepInput``); ``None``: a step stored before it was kept."""
     watched: Mapped[bool | None] = mapped_column(Boolean(create_constraint=False))
     """A page of the session was open and visible at the decision; ``None``: no page involved, or older."""
+    state_source: Mapped[str | None] = mapped_column(String(10))
+    """Who or what gave the state (``ObservedBy``); ``None``: a step stored before it was kept."""
+    state_coder: Mapped[str | None] = mapped_column(String(64))
+    robot_status: Mapped[str | None] = mapped_column(String(8))
+    """How the robot answered (``RobotStatus``); ``None``: no robot, or no answer yet."""
+    robot_done_at: Mapped[datetime | None] = mapped_column(UTCDateTime())
+
+
+class ObservationModel(Base):
+    """One observation of an observed child, as it came (an observer's coding, a sensor's reading).
+
+    Kept as they come, before anything is made of them: a step's state is the latest observation
+    at its proposal, its state after the first one after its action (``docs/robots.md``).
+    """
+
+    __tablename__ = "observations"
+    __table_args__ = (
+        CheckConstraint(sql_in("source", ObservedBy), name="source"),
+        Index("ix_observations_session_id_at", "session_id", "at"),
+    )
+
+    id: Mapped[int] = mapped_column(Integer(), primary_key=True, autoincrement=True)
+    session_id: Mapped[str] = mapped_column(String(32), ForeignKey("sessions.id", ondelete="CASCADE"))
+    at: Mapped[datetime] = mapped_column(UTCDateTime())
+    performance: Mapped[float] = mapped_column(Double())
+    engagement: Mapped[float] = mapped_column(Double())
+    motivation: Mapped[float] = mapped_column(Double())
+    source: Mapped[str] = mapped_column(String(10))
+    coder: Mapped[str | None] = mapped_column(String(64))
 
 
 class CheckpointModel(Base):

@@ -12,7 +12,7 @@ from dataclasses import dataclass
 from datetime import datetime
 from typing import Protocol
 
-from app.domain import Attention, SessionSpec, Status
+from app.domain import Attention, ObservedBy, SessionSpec, Status
 
 
 class PendingLike(Protocol):
@@ -63,6 +63,8 @@ class SessionInfo:
     """The proposal awaiting a decision, as committed (``None`` between sessions' steps)."""
     owner: str | None = None
     """The username of who created it; ``None`` for batch runs and sessions from before accounts."""
+    observers: tuple[str, ...] = ()
+    """Who the owner gave the session to, to code its child on the observer page (usernames)."""
     attention: Attention | None = None
     """The attention guard's figures: filled by the live layer (``dataclasses.replace``), never
     stored; ``None`` for a session that is not live."""
@@ -81,3 +83,15 @@ class SessionInfo:
     def intervention_rate(self) -> float:
         """Interventions per executed step (0 before the first)."""
         return self.interventions / self.step_count if self.step_count else 0.0
+
+
+@dataclass(frozen=True, slots=True)
+class Observation:
+    """One observation of an observed child, as it came (``docs/robots.md``)."""
+
+    at: datetime
+    state: tuple[float, float, float]
+    """(performance, engagement, motivation), each in [0, 1]."""
+    source: ObservedBy
+    coder: str | None = None
+    """Who coded it: the observer's username, or the name a sensor gave."""

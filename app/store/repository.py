@@ -18,7 +18,7 @@ from typing import Any
 from sqlalchemy import Select, func, insert, select, true, update
 from sqlalchemy.engine import Connection
 
-from app.domain import Action, SessionSpec, Status
+from app.domain import Action, ObservedBy, RobotStatus, SessionSpec, Status
 from app.engine import StepRecord
 from app.store.accounts import Accounts
 from app.store.checkpoints import CheckpointStore
@@ -26,7 +26,7 @@ from app.store.database import Database, new_id, translate_errors, utcnow
 from app.store.errors import SessionNotFound, StepNotFound, StepNotRun, StoreError
 from app.store.leases import Leases
 from app.store.queries import LogQueries
-from app.store.records import Pending, PendingLike, SessionInfo
+from app.store.records import Observation, Pending, PendingLike, SessionInfo
 from app.store.rows import (
     ADVANCE,
     ADVANCE_FROM,
@@ -34,9 +34,12 @@ from app.store.rows import (
     GET_SESSION,
     INSERT_ONE_STEP,
     INSERT_STEP,
+    OBSERVATIONS,
     SESSIONS,
+    STATE_COLUMNS,
     STEPS,
     aware,
+    observation_of,
     pending_params,
     plain,
     record_of,
@@ -261,16 +264,7 @@ class Store(LogQueries, CheckpointStore):
         def write(conn: Connection) -> SessionInfo:
             info = _get(conn, session_id)
             _check_next(info, pending.step)
-            conn.execute(
-                update(SESSIONS)
-                .where(SESSIONS.c.id == session_id)
-                .values(
-                    pending_proposal_id=values["p_id"],
-                    pending_step=values["p_step"],
-                    pending_proposed_at=values["p_at"],
-                    pending_deadline=values["p_deadline"],
-                )
-            )
+            _set_pending(conn, session_id, values)
             return _get(conn, session_id)
 
         return self._writer.run(write, "storing the pending proposal")
@@ -307,12 +301,110 @@ class Store(LogQueries, CheckpointStore):
 
         return self._writer.run(write, f"setting the status to {wanted}")
 
+    def finish_step(
+        self,
+        session_id: str,
+        step: int,
+        *,
+        state_after: tuple[float, float, float] | None = None,
+        robot_status: RobotStatus | None = None,
+        robot_done_at: datetime | None = None,
+        next_pending: PendingLike | None = None,
+    ) -> tuple[StepRecord, SessionInfo]:
+        """Complete the session's last step once the world answered, with the proposal that follows.
+
+        A later write on a stored step (``docs/robots.md``): the robot's answer (``robot_status``,
+        ``robot_done_at``) and, for an observed child, the state after the action (and the reward,
+        the change in performance, derived from it); one transaction with the next pending
+        proposal (``None`` leaves the session without one).
+        """
+        if next_pending is not None and next_pending.step != step + 1:
+            raise StoreError(
+                f"the pending proposal after step {step} is for step {step + 1}, not {next_pending.step}"
+            )
+        values: dict[str, Any] = {}
+        if robot_status is not None:
+            values["robot_status"] = RobotStatus(robot_status).value
+            values["robot_done_at"] = aware(robot_done_at, "robot_done_at")
+        params = pending_params(next_pending)
+
+        def write(conn: Connection) -> tuple[StepRecord, SessionInfo]:
+            info = _get(conn, session_id)
+            if step != info.step_count - 1:
+                raise StoreError(f"step {step} is not the session's last step (it has {info.step_count})")
+            record = _step(conn, info, step)
+            changes = dict(values)
+            if state_after is not None:
+                changes.update(
+                    {f"{c}_after": float(v) for c, v in zip(STATE_COLUMNS, state_after, strict=True)}
+                )
+                changes["reward"] = float(state_after[0]) - float(record.state[0])
+            where = (STEPS.c.session_id == session_id, STEPS.c.step == step)
+            if changes:
+                conn.execute(update(STEPS).where(*where).values(**changes))
+            if info.status is not Status.ENDED:
+                _set_pending(conn, session_id, params)
+            return _step(conn, info, step), _get(conn, session_id)
+
+        return self._writer.run(write, f"finishing step {step}")
+
+    def set_observers(self, session_id: str, usernames: Sequence[str]) -> SessionInfo:
+        """Give the session to these people to code its child (replacing whom it was given to);
+        each must be a person who is here (:class:`StoreError` names one who is not)."""
+        names = list(dict.fromkeys(usernames))
+        here = {u.username for u in self.accounts.users()}
+        missing = [name for name in names if name not in here]
+        if missing:
+            raise StoreError(f"no such person: {', '.join(missing)}")
+
+        def write(conn: Connection) -> SessionInfo:
+            _get(conn, session_id)
+            conn.execute(update(SESSIONS).where(SESSIONS.c.id == session_id).values(observers=names or None))
+            return _get(conn, session_id)
+
+        return self._writer.run(write, "giving the session to its observers")
+
+    def add_observation(self, session_id: str, observation: Observation) -> Observation:
+        """Keep one observation of a session's child (refused once the session has ended)."""
+        values = {
+            "session_id": session_id,
+            "at": aware(observation.at, "at"),
+            **{c: float(v) for c, v in zip(STATE_COLUMNS, observation.state, strict=True)},
+            "source": ObservedBy(observation.source).value,
+            "coder": observation.coder,
+        }
+
+        def write(conn: Connection) -> Observation:
+            info = _get(conn, session_id)
+            if info.status is Status.ENDED:
+                raise StoreError(f"session {session_id} has ended; it takes no more observations")
+            conn.execute(insert(OBSERVATIONS).values(**values))
+            return observation
+
+        return self._writer.run(write, "storing an observation")
+
+    def observations(
+        self, session_id: str, *, latest: int | None = None, since: datetime | None = None
+    ) -> list[Observation]:
+        """The session's observations, oldest first (``latest``: only the last so many; ``since``:
+        only those at or after it)."""
+        query = select(OBSERVATIONS).where(OBSERVATIONS.c.session_id == session_id)
+        if since is not None:
+            query = query.where(OBSERVATIONS.c.at >= aware(since, "since"))
+        if latest is not None:
+            query = query.order_by(OBSERVATIONS.c.at.desc(), OBSERVATIONS.c.id.desc()).limit(latest)
+        else:
+            query = query.order_by(OBSERVATIONS.c.at, OBSERVATIONS.c.id)
+        with translate_errors("reading observations"), self.db.engine.connect() as conn:
+            found = [observation_of(row) for row in conn.execute(query).mappings()]
+        return found[::-1] if latest is not None else found
+
     def delete_session(self, session_id: str) -> None:
         """Remove a session with its steps and checkpoints."""
 
         def write(conn: Connection) -> None:
             _get(conn, session_id)
-            for table in (CHECKPOINTS, STEPS):
+            for table in (CHECKPOINTS, STEPS, OBSERVATIONS):
                 conn.execute(table.delete().where(table.c.session_id == session_id))
             conn.execute(SESSIONS.delete().where(SESSIONS.c.id == session_id))
 
@@ -365,6 +457,20 @@ def _advance(conn: Connection, known: SessionInfo | None, step: int, params: dic
     _check_next(info, step)
     conn.execute(ADVANCE, params)
     return info
+
+
+def _set_pending(conn: Connection, session_id: str, params: dict[str, Any]) -> None:
+    """Replace the session's pending proposal (``pending_params``'s values)."""
+    conn.execute(
+        update(SESSIONS)
+        .where(SESSIONS.c.id == session_id)
+        .values(
+            pending_proposal_id=params["p_id"],
+            pending_step=params["p_step"],
+            pending_proposed_at=params["p_at"],
+            pending_deadline=params["p_deadline"],
+        )
+    )
 
 
 def _get(conn: Connection, session_id: str) -> SessionInfo:

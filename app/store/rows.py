@@ -13,16 +13,26 @@ from typing import Any, cast
 from sqlalchemy import Table, bindparam, case, func, insert, select, update
 from sqlalchemy.engine import RowMapping
 
-from app.domain import N_ACTIONS, Action, DecisionKind, SessionSpec, Status, StepInput
+from app.domain import (
+    N_ACTIONS,
+    Action,
+    DecisionKind,
+    ObservedBy,
+    RobotStatus,
+    SessionSpec,
+    Status,
+    StepInput,
+)
 from app.engine import StepRecord
 from app.store.errors import StoreError
-from app.store.models import CheckpointModel, SessionModel, StepModel
+from app.store.models import CheckpointModel, ObservationModel, SessionModel, StepModel
 from app.store.prepared import Prepared
-from app.store.records import Pending, PendingLike, SessionInfo
+from app.store.records import Observation, Pending, PendingLike, SessionInfo
 
 SESSIONS = cast(Table, SessionModel.__table__)
 STEPS = cast(Table, StepModel.__table__)
 CHECKPOINTS = cast(Table, CheckpointModel.__table__)
+OBSERVATIONS = cast(Table, ObservationModel.__table__)
 
 #: The step columns that hold the record's fields one to one (the rest are derived below).
 STATE_COLUMNS = ("performance", "engagement", "motivation")
@@ -107,6 +117,20 @@ def record_of(row: RowMapping) -> StepRecord:
         excluded_before_step=row["excluded_before_step"],
         input=None if row["input"] is None else StepInput(row["input"]),
         watched=None if row["watched"] is None else bool(row["watched"]),
+        state_source=None if row["state_source"] is None else ObservedBy(row["state_source"]),
+        state_coder=row["state_coder"],
+        robot_status=None if row["robot_status"] is None else RobotStatus(row["robot_status"]),
+        robot_done_at=row["robot_done_at"],
+    )
+
+
+def observation_of(row: RowMapping) -> Observation:
+    """An observation row as the store's record of it."""
+    return Observation(
+        at=row["at"],
+        state=(row["performance"], row["engagement"], row["motivation"]),
+        source=ObservedBy(row["source"]),
+        coder=row["coder"],
     )
 
 
@@ -140,6 +164,10 @@ def step_values(session_id: str, r: StepRecord, expert: Action | None = None) ->
         "expert_action": None if expert is None else int(expert),
         "input": None if r.input is None else StepInput(r.input).value,
         "watched": r.watched,
+        "state_source": None if r.state_source is None else ObservedBy(r.state_source).value,
+        "state_coder": r.state_coder,
+        "robot_status": None if r.robot_status is None else RobotStatus(r.robot_status).value,
+        "robot_done_at": aware(r.robot_done_at, "robot_done_at"),
     }
     values.update({c: float(v) for c, v in zip(STATE_COLUMNS, r.state, strict=True)})
     values.update({f"{c}_after": float(v) for c, v in zip(STATE_COLUMNS, r.state_after, strict=True)})
@@ -168,6 +196,7 @@ def session_of(row: RowMapping) -> SessionInfo:
         interventions=int(row["interventions"]),
         pending=pending,
         owner=row["owner"],
+        observers=tuple(row["observers"] or ()),
     )
 
 

@@ -87,9 +87,26 @@ def identify(services: Services, request: Request) -> Principal | None:
     return None if session is None else Principal(session.user, "cookie", session.csrf_token)
 
 
-def check_ownership(services: Services, principal: Principal, session_id: str, method: str) -> None:
-    """Raise unless the principal may touch the session this way (404 hides others' sessions)."""
+def for_observers(route: Any) -> Any:
+    """Mark a route that a session's observers may call too (the observer page, its stream, an
+    observation, the emergency stop): they were given the session (``docs/robots.md``)."""
+    route.observers = True
+    return route
+
+
+def _observer_route(request: Request) -> bool:
+    return bool(getattr(request.scope.get("endpoint"), "observers", False))
+
+
+def check_ownership(
+    services: Services, principal: Principal, session_id: str, method: str, *, observers: bool = False
+) -> None:
+    """Raise unless the principal may touch the session this way (404 hides others' sessions);
+    ``observers``: the route is one its observers may call, and they may."""
     owner = services.live.owner(session_id)  # raises SessionNotFound for a missing one
+    given = observers and owner != principal.user.username and principal.may(Permission.OBSERVE)
+    if given and principal.user.username in services.live.observers(session_id):
+        return
     _may_touch(principal, owner, session_id, method)
 
 
@@ -107,7 +124,8 @@ def _who(services: Services, request: Request) -> Principal | None:
     principal = identify(services, request)
     session_id = request.path_params.get("session_id")
     if principal is not None and session_id is not None:
-        check_ownership(services, principal, str(session_id), request.method)
+        observers = _observer_route(request)
+        check_ownership(services, principal, str(session_id), request.method, observers=observers)
     return principal
 
 
@@ -134,7 +152,9 @@ def _quick(services: Services, request: Request) -> Principal | None:
     if principal is None:
         return None
     session_id = request.path_params.get("session_id")
-    if session_id is not None and not touch_in_memory(services, principal, str(session_id), request.method):
+    if session_id is None:
+        return principal
+    if _observer_route(request) or not touch_in_memory(services, principal, str(session_id), request.method):
         return None
     return principal
 

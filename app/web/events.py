@@ -46,6 +46,7 @@ from app.web.schemas import (
     StepOut,
 )
 from app.web.views import Fragment
+from app.web.world_schemas import ObservationEventOut, ObservationOut, PerformingEventOut, PerformingOut
 
 #: How long a browser waits before it reconnects (ms).
 RETRY_MS = 1000
@@ -107,13 +108,17 @@ def encode(event: Event) -> ServerSentEvent:
     if cached is not None:
         return cached
     body: BaseModel
-    if event.kind in ("step", "exclusion"):
+    if event.kind in ("step", "exclusion", "performed"):
         record, info = event.data
         body = StepEventOut(
             seq=event.seq, step=StepOut.model_validate(record), session=SessionOut.model_validate(info)
         )
     elif event.kind == "proposal":
         body = ProposalEventOut(seq=event.seq, proposal=ProposalOut.model_validate(event.data))
+    elif event.kind == "performing":
+        body = PerformingEventOut(seq=event.seq, performing=PerformingOut.model_validate(event.data))
+    elif event.kind == "observation":
+        body = ObservationEventOut(seq=event.seq, observation=ObservationOut.model_validate(event.data))
     else:
         body = StatusEventOut(seq=event.seq, session=SessionOut.model_validate(event.data))
     sse = ServerSentEvent(event=event.kind, raw_data=body.model_dump_json(), id=str(event.seq))

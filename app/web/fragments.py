@@ -253,6 +253,15 @@ def changes(event: Event) -> list[Fragment]:
             Said("say-outcome", last.announcement),
             ChartPoint(chart_point(record)),
         ]
+    if event.kind == "performed":  # the world answered the last step: its state after, its robot
+        record, info = event.data
+        return [
+            SessionBar.of(info),
+            Gauges.of(record.state_after, info),
+            RecentStep.of(record, info, in_place=True),
+        ]
+    if event.kind in ("performing", "observation"):
+        return []  # the page's world panel is not drawn from these yet
     if event.kind == "exclusion":
         record, info = event.data
         said = f"Step {record.step} is marked as a mistake: its learning is taken back."

@@ -36,9 +36,11 @@ from app.domain import (
     DecisionKind,
     Flag,
     NoticeKind,
+    ObservedBy,
     PaperChild,
     ProfileName,
     Reason,
+    RobotStatus,
     SessionSpec,
     Share,
     Status,
@@ -342,6 +344,20 @@ class StepOut(Out):
         description="a page of the session was open and visible when the step was decided; null: no "
         "page of the session had been open (an API-driven session), a batch run, or an older step",
     )
+    state_source: ObservedBy | None = Field(
+        default=None,
+        description="who or what gave the state: simulated (the simulated child), observer (a person on "
+        "the observer page), api or mqtt (a sensor); null: a batch run or a step stored before it was kept",
+    )
+    state_coder: str | None = Field(
+        default=None, description="who coded the state: the observer's username, or the coder a sensor named"
+    )
+    robot_status: RobotStatus | None = Field(
+        default=None,
+        description="how the robot (or the operator) answered the action: done, failed, timeout (no answer "
+        "in time) or stopped (the emergency stop); null: no robot, or no answer yet",
+    )
+    robot_done_at: UTCTime | None = Field(default=None, description="when the robot's answer came")
 
 
 class DecisionOut(StepOut):

@@ -40,6 +40,10 @@ def row(session_id: str) -> dict[str, object]:
         "expert_action": 0,
         "input": "key",
         "watched": None,
+        "state_source": "observer",
+        "state_coder": "olu",
+        "robot_status": "done",
+        "robot_done_at": AT + timedelta(seconds=3),
     }
 
 
