@@ -9,8 +9,9 @@ It subscribes ``{prefix}/{session or +}/action`` and ``…/stop`` (QoS 1) and "p
 (``failed``, with a detail, every N-th action with ``--fail-every N``). A ``stop`` abandons the
 session's action in progress (and any still waiting): no answer for them. An action seen again
 (the same session and step: a QoS 1 redelivery) is performed once and answered again with the same
-status. It prints ``ready`` once subscribed. Topics and payloads: docs/robots.md. It needs
-paho-mqtt only (``pip install 'paho-mqtt>=2.1'``), nothing of the server.
+status. It prints ``ready`` once subscribed (``subscribed again`` after each reconnection).
+Topics and payloads: docs/robots.md. It needs paho-mqtt only (``pip install 'paho-mqtt>=2.1'``),
+nothing of the server.
 """
 
 from __future__ import annotations
@@ -106,6 +107,8 @@ class Robot:
         if not self.ready:
             self.ready = True
             print("ready", flush=True)
+        else:  # reconnected (the broker restarted, the network came back): listening again
+            print("subscribed again", flush=True)
 
     def on_message(self, _c: mqtt.Client, _u: Any, message: mqtt.MQTTMessage) -> None:
         parts = message.topic.split("/")

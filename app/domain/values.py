@@ -62,7 +62,8 @@ class Attention:
 
     proposals: int
     refusal_rate: float
-    good_refused: int
+    good_refused: int | None
+    """Overrides of a proposal the child's rule says was right (``None``: an observed child, no rule)."""
     rubber_stamps: int
     rubber_stamp_streak: int
     consecutive_timeouts: int

@@ -19,7 +19,7 @@ from app.supervisor import paper_rule
 class AttentionGuard:
     """One session's guard; not thread-safe (the session's lock is held around it)."""
 
-    def __init__(self, settings: GuardSettings, thresholds: tuple[float, float]) -> None:
+    def __init__(self, settings: GuardSettings, thresholds: tuple[float, float] | None) -> None:
         self.settings = settings
         self.thresholds = thresholds
         # Per decided proposal of the window: (refused, a good proposal refused, a rubber stamp).
@@ -41,7 +41,7 @@ class AttentionGuard:
     def of(
         cls,
         settings: GuardSettings,
-        thresholds: tuple[float, float],
+        thresholds: tuple[float, float] | None,
         history: Iterable[StepRecord],
         status: Status,
     ) -> AttentionGuard:
@@ -62,7 +62,8 @@ class AttentionGuard:
         """Take in one decided step."""
         s = self.settings
         refused = record.decision is DecisionKind.OVERRIDDEN
-        good = refused and record.proposed_action == paper_rule(record.state, *self.thresholds)
+        rule = self.thresholds  # None: an observed child, whose rule nobody knows
+        good = refused and rule is not None and record.proposed_action == paper_rule(record.state, *rule)
         rt = record.response_time_ms
         stamp = record.decision is DecisionKind.ACCEPTED and rt is not None and rt < s.rubber_stamp_ms
         self._recent.append((refused, good, stamp))
@@ -118,7 +119,7 @@ class AttentionGuard:
         return Attention(
             proposals=len(self._recent),
             refusal_rate=self.refusal_rate,
-            good_refused=sum(g for _r, g, _s in self._recent),
+            good_refused=None if self.thresholds is None else sum(g for _r, g, _s in self._recent),
             rubber_stamps=sum(s for _r, _g, s in self._recent),
             rubber_stamp_streak=self.stamps,
             consecutive_timeouts=self.timeouts,

@@ -464,8 +464,6 @@ class LiveService:
             now = self._now()
             detail = None if detail is None else detail.strip()[:REASON_MAX] or None
             if answer is RobotStatus.FAILED:
-                latest = live.latest.state if live.latest is not None else None
-                self._finish(live, state_after=latest, status=answer, at=now)
                 words = f": {detail}" if detail else ""
                 live.guard.say(
                     NoticeKind.ROBOT,
@@ -473,7 +471,9 @@ class LiveService:
                     f"The robot could not perform {out.action.label} (step {step}){words}. "
                     "The session paused: check the robot, then resume.",
                 )
-                self._change_status(live, Status.PAUSED)
+                self._pause_for_world(live)
+                latest = live.latest.state if live.latest is not None else None
+                self._finish(live, state_after=latest, status=answer, at=now)
                 return replace(out, done_at=now, robot_status=answer, detail=detail)
             done = replace(out, done_at=now, robot_status=answer, answer_by=None)
             if not live.stored.spec.observed:
@@ -493,12 +493,7 @@ class LiveService:
             now = self._now()
             told = self.robots.stop(live.id, live.stored.spec.robot, by=by)
             out = live.performing
-            step = live.interaction.step_index
-            if out is not None:
-                step = out.step
-                if not out.done:
-                    latest = live.latest.state if live.latest is not None else None
-                    self._finish(live, state_after=latest, status=RobotStatus.STOPPED, at=now)
+            step = live.interaction.step_index if out is None else out.step
             robot = "the robot was told to stop" if told else "the robot could NOT be told (check it by hand)"
             live.guard.say(
                 NoticeKind.STOPPED,
@@ -506,10 +501,10 @@ class LiveService:
                 f"Emergency stop by {by or 'someone'} at {now:%H:%M:%S}: {robot} and the session "
                 "paused. Resume when it is safe.",
             )
-            if live.status is Status.RUNNING:
-                self._change_status(live, Status.PAUSED)
-            else:
-                self._publish(live, "status", live.info)
+            self._pause_for_world(live)
+            if out is not None and not out.done:
+                latest = live.latest.state if live.latest is not None else None
+                self._finish(live, state_after=latest, status=RobotStatus.STOPPED, at=now)
             return live.info
 
     def _perform(self, live: LiveSession, record: StepRecord) -> None:
@@ -542,8 +537,7 @@ class LiveService:
                 f"{exc}. Nothing runs until it is; resume when the robot can be reached.",
             )
             self._publish(live, "performing", live.performing)
-            if live.status is Status.RUNNING:
-                self._change_status(live, Status.PAUSED)
+            self._pause_for_world(live)
             return
         now = self._now()
         timeout = timedelta(seconds=robot.robot_timeout_s)
@@ -561,7 +555,6 @@ class LiveService:
         if out.done:
             self._finish(live, state_after=latest, status=out.robot_status, at=out.done_at)
             return
-        self._finish(live, state_after=latest, status=RobotStatus.TIMEOUT, at=None)
         timeout = live.stored.spec.robot.robot_timeout_s
         live.guard.say(
             NoticeKind.ROBOT,
@@ -569,7 +562,15 @@ class LiveService:
             f"The robot did not answer the action of step {out.step} ({out.action.label}) within "
             f"{timeout:g} s. The session paused: check the robot, then resume.",
         )
-        self._change_status(live, Status.PAUSED)
+        self._pause_for_world(live)
+        self._finish(live, state_after=latest, status=RobotStatus.TIMEOUT, at=None)
+
+    def _pause_for_world(self, live: LiveSession) -> None:
+        """Pause (or, paused already, show the notice just said): the world stopped the session."""
+        if live.status is Status.RUNNING:
+            self._change_status(live, Status.PAUSED)
+        else:
+            self._publish(live, "status", live.info)
 
     def _finish(
         self,
@@ -663,10 +664,7 @@ class LiveService:
                             f"The MQTT broker at {url} went away: the session paused, and no action "
                             "runs until it is back.",
                         )
-                        if held.status is Status.RUNNING:
-                            self._change_status(held, Status.PAUSED)
-                        else:
-                            self._publish(held, "status", held.info)
+                        self._pause_for_world(held)
                     elif held.status is Status.PAUSED and held.guard.said is not None:
                         held.guard.say(
                             NoticeKind.ROBOT,
@@ -816,7 +814,8 @@ class LiveService:
         record, next_proposal = live.execute(answer, decided_at, decided_by, input=input, watched=watched)
         try:
             # The step and the proposal that follows it (id and deadline) are one transaction.
-            expert = expert_action(record.state, live.info.spec)
+            spec = live.stored.spec
+            expert = None if spec.observed else expert_action(record.state, spec)  # a real child has none
             info = self.store.append_step(
                 live.id, record, expert=expert, next_pending=next_proposal, known=live.stored
             )

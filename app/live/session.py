@@ -179,7 +179,8 @@ class LiveSession:
         self.seq = 0
         """Events published so far (each event's ``seq``)."""
         spec = info.spec
-        self.guard = AttentionGuard.of(spec.guard, spec.thresholds, self.history, info.status)
+        rule = None if spec.observed else spec.thresholds  # a real child's rule is not known
+        self.guard = AttentionGuard.of(spec.guard, rule, self.history, info.status)
         self.warnings = WarningIndex()
         self.warnings.observe_all(setbacks)
         self._info = info

@@ -32,6 +32,7 @@ EARLY_STEPS = 100
 GRID = 21
 #: Said wherever the expert is shown.
 SIMULATION_ONLY = "the expert is the simulated child's own rule; a real child has no such rule"
+NO_EXPERT = "an observed child has no expert (no rule of theirs is known): nothing is scored against one"
 
 
 def expert_action(state: Sequence[float], spec: SessionSpec) -> Action:
@@ -129,8 +130,8 @@ class Scorecard:
     """How a supervised session compares with the expert (``docs/coaching.md``)."""
 
     steps: int
-    agreement: float
-    """Share of steps where what ran was the expert's choice."""
+    agreement: float | None
+    """Share of steps where what ran was the expert's choice (``None``: an observed child, no expert)."""
     agreement_early: float | None
     """The same over the first ``EARLY_STEPS`` steps (``None`` for an empty session)."""
     agreement_late: float | None
@@ -177,6 +178,19 @@ def scorecard(
     (:func:`~app.sessions.attended.counts_as_persons`); the others are listed in ``left_out``."""
     mine = [i for i, r in enumerate(records) if counts_as_persons(r)]
     _kept, left_out = persons_steps(records)
+    if spec.observed:  # no expert: the rows that compare with one are absent, not zero
+        decided = [records[i] for i in mine]
+        return Scorecard(
+            steps=len(decided),
+            agreement=None,
+            agreement_early=None,
+            agreement_late=None,
+            accepted=_timing(decided, DecisionKind.ACCEPTED),
+            overridden=_timing(decided, DecisionKind.OVERRIDDEN),
+            final_performance=records[-1].state_after[0] if records else None,
+            note=NO_EXPERT,
+            left_out=left_out,
+        )
     steps = coach([records[i] for i in mine], spec, None if experts is None else [experts[i] for i in mine])
     decided = [s.record for s in steps]
     errors: dict[DecisionQuality, list[int]] = {
@@ -226,8 +240,10 @@ def review_session(store: Store, session_id: str) -> SessionReview:
     experts: list[Action | None] | None = store.expert_actions(session_id)[: len(records)]
     if experts is not None and len(experts) < len(records):  # a step landed between the reads
         experts = None
-    expert = expert_run(initial_interaction(store, info), info.spec, len(records)) if records else []
     learner = resume_interaction(store, session_id).learner
+    if info.spec.observed:  # a real child: no expert to run, nothing to coach against
+        return SessionReview(info, records, [], learner, scorecard(records, info.spec))
+    expert = expert_run(initial_interaction(store, info), info.spec, len(records)) if records else []
     card = scorecard(records, info.spec, expert=expert, learner=learner, experts=experts)
     return SessionReview(info, records, coach(records, info.spec, experts), learner, card)
 

@@ -23,7 +23,10 @@ from app.domain import (
     DecisionKind,
     DecisionQuality,
     LearnerName,
+    ObservedBy,
     ProfileName,
+    RobotStatus,
+    StateSource,
     Status,
     StepInput,
     SupervisorKind,
@@ -271,6 +274,44 @@ COLUMNS: tuple[Column, ...] = (
         "A page of the session was open and visible when the step was decided; empty: no page of "
         "the session had been open (an API-driven session), a batch run, or a step stored before.",
     ),
+    Column(
+        "state_source",
+        "string",
+        "Who or what gave the state before the step: simulated (the simulated child), observer (a "
+        "person on the observer page), api or mqtt (a sensor); empty: a batch run or an older step.",
+        levels=ObservedBy.values(),
+    ),
+    Column("state_coder", "string", "Who coded the state: the observer's username or the sensor's name."),
+    Column(
+        "robot_status",
+        "string",
+        "How the robot (or the operator) answered the action: done, failed, timeout (no answer in time; "
+        "the session paused) or stopped (the emergency stop); empty: no robot, or no answer yet.",
+        levels=RobotStatus.values(),
+    ),
+    Column("robot_done_at", "datetime", "When the robot's answer came (UTC); empty: no answer."),
+    _session(
+        "source",
+        "string",
+        "Where the child's state came from: simulated (the simulated child) or observed (a real child, "
+        "coded by people and sensors; docs/robots.md).",
+        lambda s: s.spec.source.value,
+        levels=StateSource.values(),
+    ),
+    _session(
+        "settle_s",
+        "number",
+        "Observed child: the longest wait for a fresh observation after the action was done.",
+        lambda s: s.spec.settle_s,
+        unit="s",
+    ),
+    _session(
+        "robot",
+        "object",
+        "Where the action went (JSON object: kind simulated, mqtt or operator; broker, prefix and "
+        "robot_timeout_s).",
+        lambda s: json.dumps(s.spec.robot.as_dict(), sort_keys=True),
+    ),
     _session(
         "coach",
         "boolean",
@@ -305,7 +346,7 @@ COLUMNS: tuple[Column, ...] = (
         "expert_action",
         "string",
         "What the expert would have done on the state shown: the simulated child's own rule "
-        "(its thresholds); a real child has no such rule.",
+        "(its thresholds); empty for an observed child: a real child has no such rule.",
         levels=ACTION_NAMES,
     ),
     Column(
@@ -313,7 +354,7 @@ COLUMNS: tuple[Column, ...] = (
         "string",
         "right: what ran was the expert's choice; accepted_wrong: a wrong proposal ran (accepted "
         "or let run); overrode_right: a right proposal was overridden; chose_wrong: a wrong "
-        "proposal was overridden with another wrong action.",
+        "proposal was overridden with another wrong action; empty for an observed child (no expert).",
         levels=DecisionQuality.values(),
         derived=True,
     ),

@@ -94,8 +94,14 @@ def export_table(store: Store, sessions: Sequence[SessionInfo]) -> pa.Table:
 def _with_expert(
     rows: list[tuple[Any, ...]], names: list[str], spec: SessionSpec, stored: list[Action | None]
 ) -> list[tuple[Any, ...]]:
-    """The rows with the expert's choice (stored, or derived for old steps) and the quality."""
+    """The rows with the expert's choice (stored, or derived for old steps) and the quality; an
+    observed child has no expert: both are empty (not zero)."""
     at = {n: names.index(n) for n in ("proposed_action", "executed_action", "expert_action")}
+    if spec.observed:
+        return [
+            (*values[: at["expert_action"]], None, *values[at["expert_action"] + 1 :], None)
+            for values in rows
+        ]
     state = [names.index(n) for n in STATE_NAMES]
     experts = expert_actions(spec, [[row[i] for i in state] for row in rows], stored[: len(rows)])
     out = []

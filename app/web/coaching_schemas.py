@@ -35,7 +35,10 @@ class ScorecardOut(BaseModel):
 
     session_id: str
     steps: int
-    agreement: float = Field(description="share of steps where what ran was the expert's choice")
+    agreement: float | None = Field(
+        description="share of steps where what ran was the expert's choice; null: an observed child "
+        "has no expert (then every expert figure is null and errors is empty)"
+    )
     agreement_early: float | None = Field(description=f"the same over the first {EARLY_STEPS} steps")
     agreement_late: float | None = Field(description=f"the same after the first {EARLY_STEPS} steps")
     early_steps: int = EARLY_STEPS

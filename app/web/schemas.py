@@ -43,6 +43,7 @@ from app.domain import (
     RobotStatus,
     SessionSpec,
     Share,
+    StateSource,
     Status,
     StepInput,
     SupervisorKind,
@@ -166,8 +167,8 @@ class SessionRequest(BaseModel):
         values = self.model_dump()
         if "countdown_s" not in self.model_fields_set:
             del values["countdown_s"]  # omitted: the server's; null: no countdown
-        if values.get("coach") is None:
-            values["coach"] = default_coach
+        if values.get("coach") is None:  # a real child has no expert to coach with
+            values["coach"] = default_coach and values.get("source") != StateSource.OBSERVED
         return new_spec(default_countdown_s=default_countdown_s, **values)
 
 
@@ -230,7 +231,10 @@ class AttentionOut(Out):
 
     proposals: int = Field(description="decided proposals in the rolling window")
     refusal_rate: float
-    good_refused: int = Field(description="overrides of a proposal the child's rule says was right")
+    good_refused: int | None = Field(
+        description="overrides of a proposal the child's rule says was right; null: an observed "
+        "child (no rule is known)"
+    )
     rubber_stamps: int = Field(description="accepts faster than guard.rubber_stamp_ms")
     rubber_stamp_streak: int
     consecutive_timeouts: int
@@ -261,6 +265,7 @@ class SessionFacts(Out):
     ended_at: UTCTime | None
     pending_proposal_id: str | None
     owner: str | None = Field(default=None, description="who created the session (null: a batch run)")
+    observers: list[str] = Field(default=[], description="who the session was given to, to code its child")
     attention: AttentionOut | None = Field(description="null unless the session is live")
 
 

@@ -15,6 +15,8 @@ from app.domain import InvalidSpec, NoticeKind, ObservedBy, RobotStatus, Session
 from app.live.clock import FakeClock
 from app.live.errors import Conflict, InvalidRequest
 from app.live.service import LiveService
+from app.sessions.coaching import session_scorecard
+from app.sessions.export import export_table
 from tests.live.conftest import spec
 
 OPERATOR = {"kind": "operator", "robot_timeout_s": 10.0}
@@ -39,7 +41,9 @@ def test_an_observed_child_is_proposed_on_only_once_someone_has_coded_them(live:
     assert proposal.step == 0 and proposal.state == pytest.approx((0.2, 0.9, 0.1))
 
 
-def test_the_state_after_is_the_first_observation_after_the_action(live: LiveService, clock: FakeClock) -> None:
+def test_the_state_after_is_the_first_observation_after_the_action(
+    live: LiveService, clock: FakeClock
+) -> None:
     sid = live.create(observed()).id
     live.observe(sid, (0.2, 0.5, 0.5), source=ObservedBy.OBSERVER, coder="olu")
     first = live.proposal(sid)
@@ -86,7 +90,7 @@ def test_the_operator_performs_and_the_next_proposal_waits_for_their_done(
     clock.advance(1.5)
     live.robot_answered(sid, 0, "done")
     step = live.history(sid)[0]
-    assert step.robot_status is RobotStatus.DONE and step.robot_done_at is not None
+    assert step.robot_status is RobotStatus.DONE and step.robot_done_at and step.decided_at
     assert (step.robot_done_at - step.decided_at).total_seconds() == pytest.approx(1.5)
     assert live.proposal(sid).step == 1
     with pytest.raises(Conflict):
@@ -200,3 +204,29 @@ def test_an_observed_child_has_no_expert_to_coach_with() -> None:
         spec(robot={"kind": "mqtt"}).validate()
     with pytest.raises(InvalidSpec, match="unknown robot setting"):
         spec(robot={"kind": "operator", "speed": 2})
+
+
+def test_an_observed_sessions_export_and_scorecard_have_no_expert(
+    live: LiveService, clock: FakeClock
+) -> None:
+    sid = live.create(observed(robot=OPERATOR)).id
+    for step in range(3):
+        live.observe(sid, (0.1 * step, 0.5, 0.5), source=ObservedBy.OBSERVER, coder="olu")
+        live.decide(sid, live.proposal(sid).proposal_id, "waving")
+        live.robot_answered(sid, step, "done")
+        clock.advance(0.5)
+    live.observe(sid, (0.9, 0.9, 0.9), source=ObservedBy.API)
+    rows = export_table(live.store, [live.get(sid)]).to_pylist()
+    assert [r["state_source"] for r in rows] == ["observer"] * 3
+    assert [r["state_coder"] for r in rows] == ["olu"] * 3
+    assert [r["robot_status"] for r in rows] == ["done"] * 3
+    assert all(r["robot_done_at"] is not None for r in rows)
+    assert [r["expert_action"] for r in rows] == [None] * 3  # absent, not a guess
+    assert [r["decision_quality"] for r in rows] == [None] * 3
+    assert rows[0]["source"] == "observed" and '"kind": "operator"' in rows[0]["robot"]
+    card = session_scorecard(live.store, sid)
+    assert card.steps == 3 and card.agreement is None and card.errors == {}
+    assert card.robot_agreement is None and card.expert_final_performance is None
+    assert card.final_performance == pytest.approx(0.9)
+    attention = live.get(sid).attention
+    assert attention is not None and attention.good_refused is None
