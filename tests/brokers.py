@@ -18,6 +18,7 @@ import socket
 import subprocess
 import sys
 import threading
+import time
 import uuid
 from collections.abc import Callable, Iterator
 from pathlib import Path
@@ -225,6 +226,8 @@ class MqttProbe:
     def __init__(self, url: str) -> None:
         host, port = url.removeprefix("mqtt://").rsplit(":", 1)
         self.messages: list[tuple[str, bytes]] = []
+        self.arrived: list[float] = []
+        """When each message of :attr:`messages` arrived (``time.time()``)."""
         self._cond = threading.Condition()
         self._acked: set[int] = set()
         self._client = mqtt.Client(CallbackAPIVersion.VERSION2, protocol=mqtt.MQTTv311)
@@ -241,6 +244,7 @@ class MqttProbe:
     def _message(self, _c: Any, _u: Any, message: mqtt.MQTTMessage) -> None:
         with self._cond:
             self.messages.append((message.topic, bytes(message.payload)))
+            self.arrived.append(time.time())
             self._cond.notify_all()
 
     def subscribe(self, topic: str) -> None:
@@ -262,6 +266,11 @@ class MqttProbe:
         """Every JSON payload so far (on ``topic``, if given)."""
         with self._cond:
             return [json.loads(body) for body in self._on(topic)]
+
+    def arrivals(self, topic: str | None = None) -> list[float]:
+        """When each message (on ``topic``, if given) arrived, in order."""
+        with self._cond:
+            return [at for (t, _b), at in zip(self.messages, self.arrived, strict=True) if topic in (None, t)]
 
     def _on(self, topic: str | None) -> list[bytes]:
         return [body for t, body in self.messages if topic is None or t == topic]

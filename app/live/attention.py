@@ -30,12 +30,10 @@ class AttentionGuard:
         self._asking_at: int | None = None
         self.paused_at: int | None = None
         """The step after which the guard paused the session (until it is resumed)."""
-        self.unattended_at: int | None = None
-        """The step whose countdown ran out with nobody there, so the session paused (until resumed;
-        kept in memory only: a restart forgets it, the session stays paused)."""
         self.said: Notice | None = None
-        """What the session said when the world stopped it (an emergency stop, the robot); until
-        resumed, in memory only (the steps' ``robot_status`` keep what happened)."""
+        """Why the session paused when something other than the supervisor's decisions paused it (a
+        countdown that ran out with nobody there, an emergency stop, the robot), until resumed;
+        stored with the paused session, so a restart shows it again."""
 
     @classmethod
     def of(
@@ -101,7 +99,12 @@ class AttentionGuard:
 
     def unattended(self, step: int) -> None:
         """The countdown of ``step`` ran out with no page open and visible and no client following."""
-        self.unattended_at = step
+        self.say(
+            NoticeKind.UNATTENDED,
+            step,
+            f"The session paused at step {step}: its countdown ran out while no page of the session "
+            "was open and visible, so the robot's proposal did not run. Resume it when you are ready.",
+        )
 
     def say(self, kind: NoticeKind, step: int, message: str) -> None:
         """Tell the supervisor why the session paused (an emergency stop, the robot), until resumed."""
@@ -111,7 +114,6 @@ class AttentionGuard:
         """The supervisor is back: time-outs count again from none."""
         self.timeouts = 0
         self.paused_at = None
-        self.unattended_at = None
         self.said = None
 
     def figures(self) -> Attention:
@@ -153,13 +155,5 @@ class AttentionGuard:
                 "choose: its proposals wait for your accept or override, with no countdown.",
             )
         # Last: the page shows the newest notice, and this is what a person coming back must read.
-        if self.unattended_at is not None:
-            yield Notice(
-                NoticeKind.UNATTENDED,
-                self.unattended_at,
-                f"The session paused at step {self.unattended_at}: its countdown ran out while no page "
-                "of the session was open and visible, so the robot's proposal did not run. Resume it "
-                "when you are ready.",
-            )
         if self.said is not None:
             yield self.said

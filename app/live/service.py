@@ -569,7 +569,9 @@ class LiveService:
         """Pause (or, paused already, show the notice just said): the world stopped the session."""
         if live.status is Status.RUNNING:
             self._change_status(live, Status.PAUSED)
-        else:
+        elif live.status is Status.PAUSED:  # paused already: its notice is the new one now
+            said = live.guard.said
+            live.info = self.store.set_status(live.id, Status.PAUSED, pending=live.proposal, notice=said)
             self._publish(live, "status", live.info)
 
     def _finish(
@@ -671,7 +673,7 @@ class LiveService:
                             step,
                             f"The MQTT broker at {url} is back: resume the session to go on.",
                         )
-                        self._publish(held, "status", held.info)
+                        self._pause_for_world(held)  # paused: it stores and shows the new notice
             except Exception:
                 log.exception("session %s: could not take in the broker's change", live.id)
 
@@ -772,7 +774,8 @@ class LiveService:
             pending = replace(live.proposal, deadline=None)
         elif status is Status.RUNNING:
             pending = live.restarted(now)
-        live.info = self.store.set_status(live.id, status, pending=pending)
+        said = live.guard.said if status is Status.PAUSED else None
+        live.info = self.store.set_status(live.id, status, pending=pending, notice=said)
         live.proposal = pending
         self._publish(live, "status", live.info)
         if status is Status.RUNNING and pending is not None:

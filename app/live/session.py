@@ -181,6 +181,8 @@ class LiveSession:
         spec = info.spec
         rule = None if spec.observed else spec.thresholds  # a real child's rule is not known
         self.guard = AttentionGuard.of(spec.guard, rule, self.history, info.status)
+        if info.status is Status.PAUSED:
+            self.guard.said = info.notice  # why it paused, as stored: a restart says it again
         self.warnings = WarningIndex()
         self.warnings.observe_all(setbacks)
         self._info = info

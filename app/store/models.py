@@ -150,6 +150,8 @@ class SessionModel(Base):
     settle_s: Mapped[float] = mapped_column(Double())
     robot: Mapped[dict[str, Any] | None] = mapped_column(JSON())
     """Where the action goes (``RobotSettings``); ``None``: the simulated child only (older sessions)."""
+    notice: Mapped[dict[str, Any] | None] = mapped_column(JSON())
+    """Why a paused session paused, when it was not the supervisor (``{"kind", "step", "message"}``)."""
     observers: Mapped[list[str] | None] = mapped_column(JSON())
     """The usernames the owner gave the session to, to code its child (``None``: nobody else)."""
 

@@ -12,7 +12,7 @@ from dataclasses import dataclass
 from datetime import datetime
 from typing import Protocol
 
-from app.domain import Attention, ObservedBy, SessionSpec, Status
+from app.domain import Attention, Notice, ObservedBy, SessionSpec, Status
 
 
 class PendingLike(Protocol):
@@ -63,6 +63,9 @@ class SessionInfo:
     """The proposal awaiting a decision, as committed (``None`` between sessions' steps)."""
     owner: str | None = None
     """The username of who created it; ``None`` for batch runs and sessions from before accounts."""
+    notice: Notice | None = None
+    """Why a paused session paused, when it was not the supervisor's doing (nobody there, an
+    emergency stop, the robot): kept with it so that a restart says it again; ``None``: running."""
     observers: tuple[str, ...] = ()
     """Who the owner gave the session to, to code its child on the observer page (usernames)."""
     attention: Attention | None = None

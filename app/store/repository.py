@@ -18,7 +18,7 @@ from typing import Any
 from sqlalchemy import Select, func, insert, select, true, update
 from sqlalchemy.engine import Connection
 
-from app.domain import Action, ObservedBy, RobotStatus, SessionSpec, Status
+from app.domain import Action, Notice, ObservedBy, RobotStatus, SessionSpec, Status
 from app.engine import StepRecord
 from app.store.accounts import Accounts
 from app.store.checkpoints import CheckpointStore
@@ -39,6 +39,7 @@ from app.store.rows import (
     STATE_COLUMNS,
     STEPS,
     aware,
+    notice_value,
     observation_of,
     pending_params,
     plain,
@@ -270,9 +271,15 @@ class Store(LogQueries, CheckpointStore):
         return self._writer.run(write, "storing the pending proposal")
 
     def set_status(
-        self, session_id: str, status: Status | str, *, pending: PendingLike | None = None
+        self,
+        session_id: str,
+        status: Status | str,
+        *,
+        pending: PendingLike | None = None,
+        notice: Notice | None = None,
     ) -> SessionInfo:
-        """Pause, resume or end a session, with its pending proposal as it now stands.
+        """Pause, resume or end a session, with its pending proposal as it now stands and, for a
+        pause the supervisor did not make, the notice that says why (``None`` clears it).
 
         Ending sets ``ended_at``, clears the pending proposal and is final.
         """
@@ -286,7 +293,7 @@ class Store(LogQueries, CheckpointStore):
             info = _get(conn, session_id)
             if info.status is Status.ENDED and wanted is not Status.ENDED:
                 raise StoreError(f"session {session_id} has ended; it cannot be {wanted} again")
-            values: dict[str, Any] = {"status": wanted.value}
+            values: dict[str, Any] = {"status": wanted.value, "notice": notice_value(notice)}
             if wanted is Status.ENDED and info.ended_at is None:
                 values["ended_at"] = utcnow()
             if info.status is not Status.ENDED:

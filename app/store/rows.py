@@ -17,6 +17,8 @@ from app.domain import (
     N_ACTIONS,
     Action,
     DecisionKind,
+    Notice,
+    NoticeKind,
     ObservedBy,
     RobotStatus,
     SessionSpec,
@@ -197,6 +199,23 @@ def session_of(row: RowMapping) -> SessionInfo:
         pending=pending,
         owner=row["owner"],
         observers=tuple(row["observers"] or ()),
+        notice=notice_of(row["notice"]),
+    )
+
+
+def notice_of(value: dict[str, Any] | None) -> Notice | None:
+    """A stored notice (``{"kind", "step", "message"}``), or ``None``."""
+    if not value:
+        return None
+    return Notice(NoticeKind(value["kind"]), int(value["step"]), str(value["message"]))
+
+
+def notice_value(notice: Notice | None) -> dict[str, Any] | None:
+    """A notice as it is stored."""
+    return (
+        None
+        if notice is None
+        else {"kind": notice.kind.value, "step": notice.step, "message": notice.message}
     )
 
 

@@ -1,8 +1,8 @@
 """real sessions: where the child's state comes from, where the action goes, and what came back
 
 Sessions gain ``source`` (``simulated`` for every session stored before), ``settle_s``,
-``robot`` (null: the simulated child only) and ``observers`` (who may code the child; null: nobody
-but the owner). Users may have the new role ``observer``. Steps gain ``state_source`` and ``state_coder`` (who
+``robot`` (null: the simulated child only), ``observers`` (who may code the child; null: nobody
+but the owner) and ``notice`` (why a paused session paused when the supervisor did not pause it). Users may have the new role ``observer``. Steps gain ``state_source`` and ``state_coder`` (who
 or what gave the state), ``robot_status`` and ``robot_done_at`` (the robot's answer); null for
 every step stored before. A new table keeps every observation of an observed child as it came.
 
@@ -34,6 +34,7 @@ def upgrade() -> None:
         batch_op.add_column(sa.Column("settle_s", sa.Double(), nullable=False, server_default="3.0"))
         batch_op.add_column(sa.Column("robot", sa.JSON(), nullable=True))
         batch_op.add_column(sa.Column("observers", sa.JSON(), nullable=True))
+        batch_op.add_column(sa.Column("notice", sa.JSON(), nullable=True))
         batch_op.create_check_constraint(op.f("ck_sessions_source"), "source IN ('simulated', 'observed')")
     with op.batch_alter_table("sessions", schema=None) as batch_op:
         batch_op.alter_column("source", server_default=None)
@@ -93,6 +94,7 @@ def downgrade() -> None:
         batch_op.drop_column("state_source")
     with op.batch_alter_table("sessions", schema=None) as batch_op:
         batch_op.drop_constraint(op.f("ck_sessions_source"), type_="check")
+        batch_op.drop_column("notice")
         batch_op.drop_column("observers")
         batch_op.drop_column("robot")
         batch_op.drop_column("settle_s")

@@ -230,3 +230,18 @@ def test_an_observed_sessions_export_and_scorecard_have_no_expert(
     assert card.final_performance == pytest.approx(0.9)
     attention = live.get(sid).attention
     assert attention is not None and attention.good_refused is None
+
+
+def test_why_a_session_paused_is_said_again_after_a_restart(make_live: Callable[..., LiveService]) -> None:
+    first = make_live()
+    sid = first.create(spec(robot=OPERATOR)).id
+    first.emergency_stop(sid, by="ana")
+    first.stop()
+    again = make_live()  # another process on the same database file
+    attention = again.get(sid).attention
+    assert again.get(sid).status is Status.PAUSED
+    assert attention is not None and attention.notices[-1].kind is NoticeKind.STOPPED
+    assert "Emergency stop by ana" in attention.notices[-1].message
+    again.resume(sid)
+    assert NoticeKind.STOPPED not in notices(again, sid)
+    assert again.store.get_session(sid).notice is None  # cleared where it is kept, too

@@ -21,6 +21,7 @@ from datetime import datetime
 from pathlib import Path
 from typing import Any
 
+import httpx
 import pytest
 
 from app.client import ApiError, SupervisorClient
@@ -51,8 +52,11 @@ class Follower:
         self._thread.start()
 
     def _read(self, client: SupervisorClient, session_id: str) -> None:
-        for event, data in client.events(session_id):
-            self.events.put((event, json.loads(data), time.time()))
+        try:
+            for event, data in client.events(session_id):
+                self.events.put((event, json.loads(data), time.time()))
+        except (httpx.HTTPError, ApiError) as exc:  # the test ended and closed the client
+            self.events.put(("closed", {"error": str(exc)}, time.time()))
 
     def wait(
         self, kind: str, test: Callable[[dict[str, Any]], bool] = lambda _d: True
@@ -264,3 +268,38 @@ def test_a_broker_that_stops_pauses_the_session_and_it_goes_on_after_it_is_back(
     supervisor.decide(sid, restarted["proposal"]["proposal_id"], None)
     follower.wait("proposal", lambda d: d["proposal"]["step"] == 2)
     assert [s["robot_status"] for s in supervisor.steps(sid)] == ["done", "done"]
+
+
+def test_the_emergency_stop_reaches_the_robot_and_every_stream(
+    supervisor: SupervisorClient,
+    mqtt_url: str,
+    reference_robot: Callable[..., RobotProcess],
+    mqtt_probe: Callable[[str], MqttProbe],
+    tmp_path: Path,
+) -> None:
+    """From the stop request to the robot's ``stop`` message and to the paused state on another
+    stream of the session, 20 times; printed, never asserted (``docs/robots.md``)."""
+    robot, sid, follower, _log = with_robot(supervisor, mqtt_url, reference_robot, tmp_path)
+    prefix = supervisor.session(sid)["robot"]["prefix"]
+    probe = mqtt_probe(mqtt_url)
+    probe.subscribe(f"{prefix}/{sid}/stop")
+    to_robot, to_stream = [], []
+    for n in range(1, 21):
+        pressed = time.time()
+        stopped = supervisor._call("POST", f"/api/sessions/{sid}/stop")
+        assert stopped["status"] == "paused"
+        message = probe.wait_for(n, f"{prefix}/{sid}/stop")[-1]
+        to_robot.append((probe.arrivals(f"{prefix}/{sid}/stop")[-1] - pressed) * 1000)
+        _data, at = follower.wait(
+            "status", lambda d: [n["kind"] for n in d["session"]["attention"]["notices"]][-1:] == ["stopped"]
+        )
+        to_stream.append((at - pressed) * 1000)
+        assert message["by"] == "tester" and message["reason"] == "emergency stop"
+        supervisor.resume(sid)
+    assert robot.out.wait_for(lambda line: line.count("STOP") and line.startswith(sid)) is not None
+    for name, values in (
+        ("the stop message at a robot's client", to_robot),
+        ("paused on the other stream", to_stream),
+    ):
+        ordered = sorted(values)
+        print(f"emergency stop -> {name}: p50 {ordered[9]:.1f} ms, p99 {ordered[-1]:.1f} ms over 20")
