@@ -9,6 +9,11 @@ reader says (:class:`Said`, ``say-proposal`` and ``say-outcome``), the charts' d
 (:class:`ChartHistory`, ``history``, and :class:`ChartPoint`, ``point``: JSON) and the end
 (:class:`Ended`, ``ended``).
 
+A real session's world (``docs/robots.md``) has two more parts, on the live page and on the
+observer page: the child as last observed (:class:`WorldChild`, ``world-child``) and what the
+robot is doing now (:class:`WorldAction`, ``world-action``). The observer page's bar is
+:class:`ObserverBar` (``observer-bar``); its stream's events are :func:`observer_changes`.
+
 Each part is built here once: from a snapshot (:meth:`LivePage.of`: the first paint and a stream's
 first events) and from each live event (:func:`changes`), with the same constructors; the words
 they hold come from :mod:`app.web.present`. :mod:`app.web.events` sends them, :mod:`app.web.pages`
@@ -25,12 +30,12 @@ from typing import ClassVar, Literal
 from jinja2 import Environment
 from markupsafe import escape
 
-from app.domain import ACTION_NAMES, Status
+from app.domain import ACTION_NAMES, STATE_NAMES, RobotKind, Status
 from app.engine import StepRecord
 from app.live.broker import Event
-from app.live.session import PendingProposal
+from app.live.session import PendingProposal, Performing
 from app.live.snapshot import Snapshot
-from app.store import SessionInfo
+from app.store import Observation, SessionInfo
 from app.web.coaching_views import CoachLine, coach_line
 from app.web.present import (
     ACTION_WORDS,
@@ -43,6 +48,7 @@ from app.web.present import (
     header,
     outcome,
     proposal,
+    world_wait,
 )
 from app.web.present import readings as readings_of
 from app.web.present import recent as recent_of
@@ -77,10 +83,15 @@ class ProposalCard(View):
     """``None`` while paused or ended (and before the first proposal)."""
     actions: tuple[str, ...] = ACTION_NAMES
     """One override button each."""
+    waiting: str | None = None
+    """Running with no proposal because the world has the turn: why (``None``: no such reason)."""
 
     @classmethod
-    def of(cls, session_id: str, status: Status, pending: PendingProposal | None) -> ProposalCard:
-        return cls(session_id, status, None if pending is None else proposal(pending, session_id))
+    def of(
+        cls, session_id: str, status: Status, pending: PendingProposal | None, waiting: str | None = None
+    ) -> ProposalCard:
+        shown = None if pending is None else proposal(pending, session_id)
+        return cls(session_id, status, shown, waiting=waiting if shown is None else None)
 
 
 @dataclass(frozen=True, slots=True)
@@ -195,6 +206,116 @@ class Ended:
         return "ended"
 
 
+# == the world: the observed child, the robot's action, the observer page's bar ====================
+
+
+@dataclass(frozen=True, slots=True)
+class ChildValue:
+    """One of an observation's three values, as a page prints it."""
+
+    name: str
+    text: str
+    percent: int
+
+
+@dataclass(frozen=True, slots=True)
+class WorldChild(View):
+    """An observed child as last coded: three values, who coded them and when."""
+
+    event: ClassVar[str] = "world-child"
+    template: ClassVar[str] = "_world_child.html"
+    observed: bool
+    """The session's child is observed (else: the simulated child, nothing to code)."""
+    values: tuple[ChildValue, ...] = ()
+    """Empty before the first observation."""
+    coder: str | None = None
+    source: str | None = None
+    at: str | None = None
+    """ISO time of the observation (the page's script says how long ago)."""
+    clock: str | None = None
+    """The same as HH:MM:SS UTC (what the page says without its script)."""
+
+    @classmethod
+    def of(cls, observed: bool, latest: Observation | None) -> WorldChild:
+        if latest is None:
+            return cls(observed)
+        values = tuple(
+            ChildValue(name, f"{v:.2f}", round(100 * v))
+            for name, v in zip(STATE_NAMES, latest.state, strict=True)
+        )
+        at = latest.at
+        return cls(True, values, latest.coder, str(latest.source), at.isoformat(), f"{at:%H:%M:%S}")
+
+
+WorldState = Literal["idle", "proposed", "unsent", "out", "settling", "done"]
+
+
+@dataclass(frozen=True, slots=True)
+class WorldAction(View):
+    """What the robot is doing now: nothing, a proposal the supervisor decides, or an action out in
+    the world (could not be sent, sent and awaited, done and waiting for the child to be seen)."""
+
+    event: ClassVar[str] = "world-action"
+    template: ClassVar[str] = "_world_action.html"
+    session_id: str
+    state: WorldState
+    step: int | None = None
+    action: str | None = None
+    until: str | None = None
+    """ISO time: by when the robot must answer (``out``), or the child be seen (``settling``)."""
+    settle_s: int | None = None
+    """``settling``: how many seconds the session waits for the child to be observed."""
+
+    @classmethod
+    def of(
+        cls, session_id: str, performing: Performing | None, pending: PendingProposal | None = None
+    ) -> WorldAction:
+        if performing is None:
+            if pending is not None and pending.action is not None:
+                return cls(session_id, "proposed", pending.step, pending.action.label)
+            return cls(session_id, "idle")
+        p = performing
+        action = p.action.label
+        if not p.delivered:
+            return cls(session_id, "unsent", p.step, action)
+        if not p.done:
+            until = None if p.answer_by is None else p.answer_by.isoformat()
+            return cls(session_id, "out", p.step, action, until)
+        if p.settle_by is not None and p.done_at is not None:
+            wait = max(0, round((p.settle_by - p.done_at).total_seconds()))
+            return cls(session_id, "settling", p.step, action, p.settle_by.isoformat(), wait)
+        return cls(session_id, "done", p.step, action)
+
+
+@dataclass(frozen=True, slots=True)
+class ObserverBar(View):
+    """The observer page's bar: the session's status and step, its notice, the emergency stop."""
+
+    event: ClassVar[str] = "observer-bar"
+    template: ClassVar[str] = "_observer_bar.html"
+    session: Header
+
+    @classmethod
+    def of(cls, info: SessionInfo) -> ObserverBar:
+        return cls(header(info))
+
+
+def world_of(info: SessionInfo) -> bool:
+    """The session has a world to draw: an observed child, or a robot that answers."""
+    return info.spec.observed or info.spec.robot.answers
+
+
+def waiting_card(
+    info: SessionInfo, performing: Performing | None, latest: Observation | None
+) -> ProposalCard:
+    """The proposal card of a running session with no proposal: why the world has the turn."""
+    first = info.spec.observed and latest is None and performing is None
+    said = world_wait(
+        performing.step if performing else None, performing.action.label if performing else None, first
+    )
+    return ProposalCard(info.id, info.status, None, waiting=said if world_of(info) else None)
+
+
 @dataclass(frozen=True, slots=True)
 class LivePage(View):
     """Every part of the live page, from a snapshot: the first paint and a stream's first events."""
@@ -213,25 +334,44 @@ class LivePage(View):
     (:mod:`app.live.presence`)."""
     action_words: dict[str, str] = field(default_factory=lambda: dict(ACTION_WORDS))
     """What each action does to the child (said under the buttons)."""
+    world_child: WorldChild | None = None
+    """The observed child and the robot's action (``None``: a simulated child, a simulated robot)."""
+    world_action: WorldAction | None = None
+    robot: str = RobotKind.SIMULATED.value
+    """Where the action goes: ``operator`` shows the Done and Could not buttons."""
+    owner: bool = False
+    """The person looking owns the session: the observers form is theirs."""
+    observers: tuple[str, ...] = ()
 
     @classmethod
-    def of(cls, snap: Snapshot, *, blind: bool = False) -> LivePage:
+    def of(cls, snap: Snapshot, *, blind: bool = False, viewer: str | None = None) -> LivePage:
         info = snap.session
         last = snap.history[-1] if snap.history else None
         state = snap.proposal.state if snap.proposal else (last.state_after if last else None)
+        card = ProposalCard.of(info.id, info.status, snap.proposal)
+        if snap.proposal is None and info.status is Status.RUNNING:
+            card = waiting_card(info, snap.performing, snap.latest)
+        world = world_of(info)
         return cls(
             SessionBar.of(info),
-            ProposalCard.of(info.id, info.status, snap.proposal),
+            card,
             Gauges.of(state, info),
             LastStep.of(last, info),
             RecentSteps(tuple(RecentStep.of(s, info) for s in reversed(snap.history[-RECENT_STEPS:]))),
             ChartHistory(snap.server_time.isoformat(), tuple(chart_point(s) for s in snap.history)),
             blind,
+            world_child=WorldChild.of(info.spec.observed, snap.latest) if world else None,
+            world_action=WorldAction.of(info.id, snap.performing, snap.proposal) if world else None,
+            robot=info.spec.robot.kind.value,
+            owner=viewer is not None and viewer == info.owner,
+            observers=tuple(info.observers),
         )
 
     def fragments(self) -> list[Fragment]:
         """The stream's first events, in order: every part, what to say, the charts, the end."""
         parts: list[Fragment] = [self.header, self.proposal, self.child, self.outcome, self.recent]
+        if self.world_child is not None and self.world_action is not None:
+            parts += [self.world_child, self.world_action]
         if self.proposal.proposal is not None:
             parts.append(Said("say-proposal", self.proposal.proposal.announcement))
         parts.append(self.history)
@@ -255,13 +395,22 @@ def changes(event: Event) -> list[Fragment]:
         ]
     if event.kind == "performed":  # the world answered the last step: its state after, its robot
         record, info = event.data
-        return [
+        after: list[Fragment] = [
             SessionBar.of(info),
             Gauges.of(record.state_after, info),
             RecentStep.of(record, info, in_place=True),
+            WorldAction.of(info.id, None),
         ]
-    if event.kind in ("performing", "observation"):
-        return []  # the page's world panel is not drawn from these yet
+        if info.status is Status.RUNNING and info.pending_proposal_id is None:
+            after.append(waiting_card(info, None, None))
+        return after
+    if event.kind == "performing":  # the action is out: the world has the turn, no proposal
+        out: Performing = event.data
+        words = world_wait(out.step, out.action.label, False)
+        card = ProposalCard(event.session_id, Status.RUNNING, None, waiting=words)
+        return [WorldAction.of(event.session_id, out), card, Said("say-proposal", words)]
+    if event.kind == "observation":
+        return [WorldChild.of(True, event.data)]
     if event.kind == "exclusion":
         record, info = event.data
         said = f"Step {record.step} is marked as a mistake: its learning is taken back."
@@ -279,6 +428,27 @@ def changes(event: Event) -> list[Fragment]:
         ended = info.status is Status.ENDED
         said = "The session has ended." if ended else "Paused: the countdown is stopped."
         parts += [ProposalCard(info.id, info.status, None), Said("say-proposal", said)]
+    elif info.pending_proposal_id is None and world_of(info):  # running, the world's turn (or no child yet)
+        parts.append(waiting_card(info, None, None))
     if info.status is Status.ENDED:
         parts.append(Ended())
     return parts
+
+
+def observer_changes(event: Event) -> list[Fragment]:
+    """The parts of the observer page a live event changes: its bar, the child, the robot's action."""
+    if event.kind in ("step", "performed", "exclusion"):
+        _record, info = event.data
+        parts: list[Fragment] = [ObserverBar.of(info)]
+        if event.kind == "performed":
+            parts.append(WorldAction.of(info.id, None))
+        return parts
+    if event.kind == "performing":
+        return [WorldAction.of(event.session_id, event.data)]
+    if event.kind == "observation":
+        return [WorldChild.of(True, event.data)]
+    if event.kind == "proposal":
+        return [WorldAction.of(event.session_id, None, event.data)]
+    info = event.data
+    parts = [ObserverBar.of(info)]
+    return [*parts, Ended()] if info.status is Status.ENDED else parts

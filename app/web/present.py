@@ -417,3 +417,17 @@ def header(info: SessionInfo) -> Header:
         spec.pretrained,
         notice(info),
     )
+
+
+def world_wait(step: int | None, action: str | None, first: bool) -> str:
+    """Why a running session shows no proposal: the child is not coded yet, or the action is out."""
+    if first:
+        return (
+            "Waiting for the child's first observation: the first proposal comes once someone codes "
+            "the child on the observer page."
+        )
+    if step is None or action is None:
+        return "The world has the turn: the next proposal comes once the action is done and the child seen."
+    return (
+        f"The robot's turn: step {step}'s action ({action}) is out; the next proposal comes once it is done."
+    )
