@@ -34,6 +34,8 @@ from app.domain import (
     InvalidSpec,
     LearnerName,
     Permission,
+    RobotKind,
+    StateSource,
     Status,
     StepInput,
 )
@@ -43,6 +45,7 @@ from app.sessions.export import export_bytes
 from app.store import SessionNotFound, StoreError
 from app.store.studies import StudyConflict
 from app.web.api.decisions import run_decision
+from app.web.api.world import on_worker
 from app.web.auth import Principal, UserDep, allow, page_user
 from app.web.blind import SIGHTED
 from app.web.coaching_views import coach_default
@@ -78,6 +81,10 @@ def form_body(form: dict[str, str]) -> SessionCreate:
         for name, text in given.items()
         if name in SessionCreate.model_fields and name not in FORM_OWN
     }
+    for name, text in given.items():  # a group's setting (``robot.kind``): the group's dict
+        group, dot, key = name.partition(".")
+        if dot and group in SessionCreate.model_fields and group not in FORM_OWN:
+            body.setdefault(group, {})[key] = text
     body["supervisor_kind"] = "person"
     profile = given.get("profile", "high")
     if profile == "custom":
@@ -87,6 +94,8 @@ def form_body(form: dict[str, str]) -> SessionCreate:
         body["child"] = profile
     if form.get("coach_shown"):  # the form has the box: unticked is off
         body["coach"] = "true" if form.get("coach") else "false"
+    if given.get("source") == StateSource.OBSERVED:  # coach mode is the simulated child's (its rule)
+        body["coach"] = "false"
     if form.get("no_countdown"):
         body.pop("countdown_s", None)
     parsed = SessionCreate.model_validate_strings(body, strict=False)
@@ -130,6 +139,10 @@ class HomePage(View):
     """What is wrong, per field (``"form"``: the form as a whole)."""
     everyone: bool = False
     """The list holds everyone's sessions (a researcher's): it says whose each one is."""
+    sources: tuple[str, ...] = StateSource.values()
+    """Where the child's state may come from (``source``)."""
+    robot_kinds: tuple[str, ...] = RobotKind.values()
+    """Where the action may go (``robot.kind``)."""
 
     @classmethod
     def of(
@@ -260,7 +273,8 @@ def session_page(
             if blind:  # a participant's ended study session: what comes next, not its review
                 return RedirectResponse(f"/sessions/{session_id}/next", status.HTTP_303_SEE_OTHER)
             return show(request, templates, ReviewPage.of(live, session_id))
-        return show(request, templates, LivePage.of(live.snapshot(session_id), blind=blind))
+        page = LivePage.of(live.snapshot(session_id), blind=blind, viewer=user.user.username)
+        return show(request, templates, page)
     except SessionNotFound as exc:
         return not_found(request, templates, exc)
 
@@ -420,3 +434,50 @@ def control(
     except Conflict:
         return answer(request, templates, session_id, control_refused(verb, live.get(session_id)), 409)
     return answer(request, templates, session_id, "")
+
+
+@router.post("/sessions/{session_id}/robot", response_class=HTMLResponse)
+async def robot_answer(
+    request: Request,
+    session_id: str,
+    live: LiveDep,
+    templates: TemplatesDep,
+    step: Annotated[int, Form(ge=0, le=2**31 - 1)],
+    status: Annotated[str, Form(max_length=20)] = "",
+    detail: Annotated[str, Form(max_length=500)] = "",
+) -> Response:
+    """The operator answers the action out: ``done`` (Done) or ``failed`` (Could not, with what
+    went wrong); every page of the session hears of it over its stream."""
+    try:
+        await on_worker(live, live.robot_answered, session_id, step, status, detail or None)
+    except SessionNotFound as exc:
+        return not_found(request, templates, exc)
+    except Conflict as exc:
+        return answer(request, templates, session_id, f"Not answered: {exc}.", 409)
+    except InvalidRequest as exc:
+        return answer(request, templates, session_id, f"Not answered: {exc}.", 422)
+    return answer(request, templates, session_id, "")
+
+
+@router.post("/sessions/{session_id}/observers", response_class=HTMLResponse)
+def observers(
+    request: Request,
+    session_id: str,
+    live: LiveDep,
+    templates: TemplatesDep,
+    observers: Annotated[str, Form(max_length=2000)] = "",
+) -> Response:
+    """Give the session to these people (usernames, comma-separated) to code its child on the
+    observer page; an empty list takes it back from everyone."""
+    names = [n.strip() for n in observers.split(",") if n.strip()]
+    try:
+        info = live.give_to_observers(session_id, names)
+    except SessionNotFound as exc:
+        return not_found(request, templates, exc)
+    except (InvalidRequest, StoreError) as exc:
+        return answer(request, templates, session_id, f"Not given: {exc}.", 422)
+    except Conflict as exc:
+        return answer(request, templates, session_id, f"Not given: {exc}.", 409)
+    given = ", ".join(info.observers)
+    text = f"Observers: {given}." if given else "No observers: only you code the child."
+    return answer(request, templates, session_id, text)
