@@ -1,0 +1,158 @@
+"""A real session in Chromium: the observer codes the child on the observer page, the supervisor
+decides and the operator says Done on the live page; the emergency stop (Escape) on either page
+pauses the session on the other, timed."""
+
+from __future__ import annotations
+
+import statistics
+
+import pytest
+
+from app.client import SupervisorClient
+from app.config import Settings
+from app.server import ServerThread
+from tests.web.browsing import DESKTOP, Browser, BrowserContext, Page, browser, context, expect, page, watch
+from tests.web.conftest import PASSWORD, add_user
+
+pytestmark = pytest.mark.browser
+FIXTURES = (browser, context, page)  # from tests.web.browsing
+OBSERVER = "olu"
+#: Emergency stops timed, each way in turn.
+TRIES = 20
+ONE_WAY, OTHER_WAY = "observer → supervisor", "supervisor → observer"
+
+
+def world_session(server: ServerThread, settings: Settings) -> str:
+    """An observed child, an operator robot, given to the observer ``olu`` (a user with that role)."""
+    add_user(settings, OBSERVER, "observer", PASSWORD)
+    with SupervisorClient(server.url) as api:
+        body = {"learner": "random", "seed": 3, "countdown_s": None, "coach": False}
+        sid = str(
+            api.create_session(
+                supervisor_kind="person", source="observed", robot={"kind": "operator"}, **body
+            )["id"]
+        )
+        api._call("PUT", f"/api/sessions/{sid}/observers", json={"observers": [OBSERVER]})
+    return sid
+
+
+def observer_page(browser: Browser, server: ServerThread, sid: str) -> tuple[BrowserContext, Page]:
+    """The observer signed in (their next page is the observer page) and on it, live."""
+    ctx = browser.new_context(viewport=DESKTOP)
+    p = ctx.new_page()
+    p.set_default_timeout(15_000)
+    watch(p)
+    p.goto(f"{server.url}/login?next=/sessions/{sid}/observe")
+    p.fill("input[name=username]", OBSERVER)
+    p.fill("input[name=password]", PASSWORD)
+    with p.expect_navigation(url=f"{server.url}/sessions/{sid}/observe", wait_until="domcontentloaded"):
+        p.click("button[type=submit]")
+    expect(p.locator("#conn")).to_have_text("live")
+    return ctx, p
+
+
+def supervisor_page(page: Page, server: ServerThread, sid: str) -> None:
+    page.goto(f"{server.url}/sessions/{sid}")
+    expect(page.locator("#conn")).to_have_text("live")
+    expect(page.locator("#live")).to_have_attribute("data-synced", "true")
+
+
+def test_the_observer_codes_the_supervisor_decides_the_operator_says_done(
+    page: Page, browser: Browser, live_server: ServerThread, settings: Settings
+) -> None:
+    sid = world_session(live_server, settings)
+    supervisor_page(page, live_server, sid)
+    expect(page.locator("#pending")).to_have_attribute("data-state", "world")
+    expect(page.locator("#world-child")).to_contain_text("Waiting for the child's first observation")
+    ctx, obs = observer_page(browser, live_server, sid)
+    try:
+        for key in ("a", "a", "a", "w"):  # performance 0.5 → 0.2, engagement 0.5 → 0.6
+            obs.keyboard.press(key)
+        expect(obs.locator("#o-performance")).to_have_text("0.20")
+        expect(obs.locator("#o-engagement")).to_have_text("0.60")
+        obs.click("#send")
+        expect(obs.locator("#world-child")).to_contain_text("Coded by olu")
+        # The supervisor sees the proposal made on it, and the observation.
+        expect(page.locator("#proposed-action")).to_be_visible()
+        expect(page.locator("#seen-performance")).to_have_text("0.20")
+        expect(page.locator("#seen-engagement")).to_have_text("0.60")
+        expect(page.locator("#accept")).to_be_enabled()
+        action = str(page.locator("#proposed-action").get_attribute("data-action"))
+        page.keyboard.press(" ")
+        expect(page.locator("#world-action-text")).to_contain_text(
+            f"The robot is performing {action} · step 0"
+        )
+        expect(page.locator("#pending")).to_have_attribute("data-state", "world")
+        expect(obs.locator("#world-action-text")).to_contain_text(f"The robot is performing {action}")
+        expect(obs.locator("#robot-done")).to_be_hidden()  # the operator's buttons are the supervisor's
+        page.click("#robot-done")
+        expect(page.locator("#world-action-text")).to_contain_text("waiting for the child to be observed")
+        obs.locator("#mark-right").click()  # performance 0.2 → 0.3, sent at once
+        expect(page.locator("#seen-performance")).to_have_text("0.30")
+        expect(page.locator("#pending")).to_have_attribute("data-state", "waiting")
+        expect(page.locator("#proposal-title")).to_contain_text("step 1")
+        expect(page.locator("#world-action-text")).to_have_text("Nothing is out in the world.")
+        expect(page.locator("#step-count")).to_have_text("1")
+        with SupervisorClient(live_server.url) as api:
+            step = api.steps(sid)[0]
+        assert step["state_after"] == pytest.approx(
+            {"performance": 0.3, "engagement": 0.6, "motivation": 0.5}
+        )
+    finally:
+        ctx.close()
+
+
+#: Kept by each page: when Escape went down (before the page's own handlers) and when #now first
+#: said "paused" after that (a MutationObserver), both from the same wall clock.
+TIMING = """() => {
+  window.__escAt = null; window.__pausedAt = null;
+  window.addEventListener("keydown", (e) => { if (e.key === "Escape") window.__escAt = Date.now(); }, true);
+  new MutationObserver(() => {
+    const now = document.getElementById("now");
+    if (now && now.dataset.status === "paused" && window.__pausedAt === null) window.__pausedAt = Date.now();
+  }).observe(document.body, { subtree: true, childList: true, attributes: true });
+}"""
+
+
+def test_escape_on_either_page_pauses_the_other_and_says_so(
+    page: Page, browser: Browser, live_server: ServerThread, settings: Settings
+) -> None:
+    sid = world_session(live_server, settings)
+    supervisor_page(page, live_server, sid)
+    ctx, obs = observer_page(browser, live_server, sid)
+    waits: dict[str, list[float]] = {ONE_WAY: [], OTHER_WAY: []}
+    try:
+        page.evaluate(TIMING)
+        obs.evaluate(TIMING)
+        with SupervisorClient(live_server.url) as api:
+            for i in range(TRIES):
+                pressing, other, way = (
+                    (obs, page, "observer → supervisor")
+                    if i % 2 == 0
+                    else (page, obs, "supervisor → observer")
+                )
+                for p in (page, obs):
+                    expect(p.locator("#status")).to_have_text("running")
+                    p.evaluate("() => { window.__escAt = null; window.__pausedAt = null; }")
+                pressing.locator("h1").click()  # the focus anywhere on the page
+                pressing.keyboard.press("Escape")
+                for p in (other, pressing):
+                    expect(p.locator("#status")).to_have_text("paused")
+                    expect(p.locator("#attention-notice")).to_contain_text("Emergency stop by")
+                expect(page.locator("#pending")).to_have_attribute("data-state", "paused")
+                pressed = pressing.evaluate("window.__escAt")
+                paused = other.evaluate("window.__pausedAt")
+                assert pressed is not None and paused is not None
+                waits[way].append(float(paused - pressed))
+                api.resume(sid)
+    finally:
+        ctx.close()
+    every = sorted(w for ws in waits.values() for w in ws)
+    p99 = every[min(len(every) - 1, round(0.99 * (len(every) - 1)))]
+    print(
+        f"\nemergency stop, key press → paused on the other page, {len(every)} tries: "
+        f"p50 {statistics.median(every):.0f} ms, p99 {p99:.0f} ms, max {every[-1]:.0f} ms"
+    )
+    for way, ws in waits.items():
+        print(f"  {way}: p50 {statistics.median(ws):.0f} ms over {len(ws)}")
+    assert len(every) == TRIES
