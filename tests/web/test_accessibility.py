@@ -67,6 +67,26 @@ def test_no_serious_accessibility_violation(page: Page, live_server: ServerThrea
     assert serious_violations(page) == []
 
 
+def test_the_observer_page_has_no_serious_accessibility_violation(
+    page: Page, live_server: ServerThread
+) -> None:
+    with SupervisorClient(live_server.url) as api:
+        world = {"source": "observed", "robot": {"kind": "operator"}, "coach": False}
+        sid = api.create_session(supervisor_kind="person", learner="random", seed=3, **world)["id"]
+        api._call(
+            "POST",
+            f"/api/sessions/{sid}/observations",
+            json={"performance": 0.4, "engagement": 0.6, "motivation": 0.7},
+        )
+    for path in (
+        f"/sessions/{sid}/observe",
+        f"/sessions/{sid}",
+    ):  # the observer's page, the supervisor's with the world
+        page.goto(live_server.url + path)
+        expect(page.locator("#conn")).to_have_text("live")
+        assert serious_violations(page) == [], path
+
+
 def test_the_sign_in_page_as_a_stranger_sees_it(browser: Browser, live_server: ServerThread) -> None:
     ctx = browser.new_context(viewport=DESKTOP)  # not signed in
     try:
