@@ -65,10 +65,12 @@ class SessionBar(View):
     event: ClassVar[str] = "header"
     template: ClassVar[str] = "_header.html"
     session: Header
+    stop: bool = False
+    """The emergency stop's button: a real session's (an observed child, a robot that answers)."""
 
     @classmethod
     def of(cls, info: SessionInfo) -> SessionBar:
-        return cls(header(info))
+        return cls(header(info), world_of(info))
 
 
 @dataclass(frozen=True, slots=True)
