@@ -4,18 +4,25 @@ pauses the session on the other, timed."""
 
 from __future__ import annotations
 
+import csv
+import io
+import json
+import re
 import statistics
+from collections.abc import Callable
+from pathlib import Path
 
 import pytest
 
 from app.client import SupervisorClient
 from app.config import Settings
 from app.server import ServerThread
+from tests.brokers import MqttProbe, RobotProcess, mqtt_probe, mqtt_url, reference_robot, unique_prefix
 from tests.web.browsing import DESKTOP, Browser, BrowserContext, Page, browser, context, expect, page, watch
 from tests.web.conftest import PASSWORD, add_user
 
 pytestmark = pytest.mark.browser
-FIXTURES = (browser, context, page)  # from tests.web.browsing
+FIXTURES = (browser, context, page, mqtt_probe, mqtt_url, reference_robot)  # browsing's, brokers'
 OBSERVER = "olu"
 #: Emergency stops timed, each way in turn.
 TRIES = 20
@@ -156,3 +163,149 @@ def test_escape_on_either_page_pauses_the_other_and_says_so(
     for way, ws in waits.items():
         print(f"  {way}: p50 {statistics.median(ws):.0f} ms over {len(ws)}")
     assert len(every) == TRIES
+
+
+def robot_world_session(server: ServerThread, settings: Settings, broker: str, prefix: str) -> str:
+    """An observed child, an MQTT robot on ``broker``, given to the observer ``olu``."""
+    add_user(settings, OBSERVER, "observer", PASSWORD)
+    robot = {"kind": "mqtt", "broker": broker, "prefix": prefix, "robot_timeout_s": 20.0}
+    with SupervisorClient(server.url) as api:
+        body = {"learner": "sparc", "seed": 5, "countdown_s": None, "coach": False, "settle_s": 10.0}
+        sid = str(api.create_session(supervisor_kind="person", source="observed", robot=robot, **body)["id"])
+        api._call("PUT", f"/api/sessions/{sid}/observers", json={"observers": [OBSERVER]})
+    return sid
+
+
+#: Who codes the child after each step, in turn: the observer's page, the JSON API, MQTT.
+CODERS = ("observer", "api", "mqtt")
+STEPS = 100
+
+
+def test_a_hundred_steps_observer_sensor_supervisor_and_robot(
+    page: Page,
+    browser: Browser,
+    live_server: ServerThread,
+    settings: Settings,
+    mqtt_url: str,
+    reference_robot: Callable[..., RobotProcess],
+    mqtt_probe: Callable[[str], MqttProbe],
+    tmp_path: Path,
+) -> None:
+    """The issue's whole loop in browsers: the observer (Chromium) and a sensor script (the API and
+    MQTT) code the child, the supervisor (Chromium, keys) decides, the reference robot performs and
+    answers; every action published once and in order, every step's record right, the export joined
+    to the robot's own log on ``step``."""
+    prefix, log = unique_prefix(), tmp_path / "robot.jsonl"
+    reference_robot("--broker", mqtt_url, "--prefix", prefix, "--delay", "0.02", "--log", str(log))
+    probe = mqtt_probe(mqtt_url)
+    probe.subscribe(f"{prefix}/+/action")
+    sid = robot_world_session(live_server, settings, mqtt_url, prefix)
+    supervisor_page(page, live_server, sid)
+    ctx, obs = observer_page(browser, live_server, sid)
+    overrides = {"1": "encouragement", "2": "waving", "3": "proposition"}
+    try:
+        obs.click("#send")  # the observer's first coding: the first proposal
+        with SupervisorClient(live_server.url) as api:
+            for step in range(STEPS):
+                expect(page.locator("#proposal-title")).to_contain_text(f"step {step}")
+                expect(page.locator("#accept")).to_be_enabled()
+                key = " " if step % 4 else str(1 + step % 3)  # mostly accept, now and then a choice
+                page.keyboard.press(key)
+                expect(page.locator("#world-action-text")).to_contain_text(
+                    "waiting for the child to be observed", timeout=20_000
+                )
+                coder = CODERS[step % len(CODERS)]
+                state = child_after(step)
+                if coder == "observer":
+                    obs.keyboard.press("w" if step % 2 else "s")  # engagement up or down by 0.1
+                    obs.click("#send")
+                elif coder == "api":
+                    api._call("POST", f"/api/sessions/{sid}/observations", json={**state, "coder": "sensor"})
+                else:
+                    probe.publish(f"{prefix}/{sid}/observation", {**state, "coder": "sensor"})
+                if key != " ":
+                    assert overrides[key]  # the key named an action
+            expect(page.locator("#step-count")).to_have_text(str(STEPS))
+            steps = api.steps(sid)
+            export = api.export(sid, "csv").decode()
+    finally:
+        ctx.close()
+    actions = probe.wait_for(STEPS, f"{prefix}/{sid}/action")
+    assert [a["step"] for a in actions] == list(range(STEPS)) == [s["step"] for s in steps]
+    assert len(probe.payloads(f"{prefix}/{sid}/action")) == STEPS  # each once
+    assert [a["action"] for a in actions] == [s["executed_action"] for s in steps]
+    assert [s["robot_status"] for s in steps] == ["done"] * STEPS
+    assert [s["state_source"] for s in steps] == ["observer", *(CODERS[k % 3] for k in range(STEPS - 1))]
+    assert {s["input"] for s in steps} == {"key"} and all(s["watched"] for s in steps)
+    for s in steps:
+        if CODERS[s["step"] % 3] != "observer":  # the sensor's values, as it sent them
+            assert s["state_after"] == pytest.approx(child_after(s["step"]))
+    for k in range(0, STEPS, 4):
+        assert steps[k]["executed_action"] == overrides[str(1 + k % 3)]
+    robot = {r["step"]: r for r in map(json.loads, log.read_text().splitlines()) if r["session_id"] == sid}
+    rows = list(csv.DictReader(io.StringIO(export)))
+    assert len(rows) == len(robot) == STEPS
+    for row in rows:
+        logged = robot[int(row["step"])]
+        assert (logged["action"], logged["status"], logged["proposal_id"]) == (
+            row["executed_action"],
+            row["robot_status"],
+            row["proposal_id"],
+        )
+
+
+def child_after(step: int) -> dict[str, float]:
+    """What the sensor sees after ``step``."""
+    phase = (step % 25) / 25
+    return {
+        "performance": round(0.2 + 0.6 * phase, 3),
+        "engagement": round(0.85 - 0.5 * phase, 3),
+        "motivation": round(0.3 + 0.6 * phase, 3),
+    }
+
+
+def test_escape_on_either_page_reaches_the_robot(
+    page: Page,
+    browser: Browser,
+    live_server: ServerThread,
+    settings: Settings,
+    mqtt_url: str,
+    mqtt_probe: Callable[[str], MqttProbe],
+) -> None:
+    """From Escape on the supervisor's or the observer's page to the ``stop`` message at a robot's
+    client, 20 tries each way in turn; printed, never asserted (the same machine's clock)."""
+    prefix = unique_prefix()
+    sid = robot_world_session(live_server, settings, mqtt_url, prefix)
+    probe = mqtt_probe(mqtt_url)
+    topic = f"{prefix}/{sid}/stop"
+    probe.subscribe(topic)
+    supervisor_page(page, live_server, sid)
+    ctx, obs = observer_page(browser, live_server, sid)
+    waits: list[float] = []
+    try:
+        for p in (page, obs):
+            p.evaluate(TIMING)
+        with SupervisorClient(live_server.url) as api:
+            for i in range(TRIES):
+                pressing = obs if i % 2 == 0 else page
+                expect(pressing.locator("#status")).to_have_text(
+                    re.compile("running|paused")
+                )  # no proposal yet
+                pressing.evaluate("() => { window.__escAt = null; }")
+                pressing.locator("h1").click()
+                pressing.keyboard.press("Escape")
+                stop = probe.wait_for(i + 1, topic)[-1]
+                assert stop["reason"] == "emergency stop" and stop["by"] in (OBSERVER, "tester")
+                pressed = pressing.evaluate("window.__escAt")
+                assert pressed is not None
+                waits.append(probe.arrivals(topic)[-1] * 1000 - float(pressed))
+                expect(pressing.locator("#status")).to_have_text("paused")
+                api.resume(sid)
+    finally:
+        ctx.close()
+    ordered = sorted(waits)
+    print(
+        f"\nemergency stop, key press → the stop message at a robot's client, {len(ordered)} tries: "
+        f"p50 {statistics.median(ordered):.0f} ms, p99 {ordered[-1]:.0f} ms"
+    )
+    assert len(ordered) == TRIES
