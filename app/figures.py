@@ -142,12 +142,13 @@ def policy_map(coached: Sequence[CoachedStep], spec: SessionSpec, learner: Learn
     cmap = ListedColormap(ACTION_COLOURS)
     fig, ax = plt.subplots(figsize=(6.4, 5.6))
     ax.imshow(actions.T, origin="lower", extent=(0, 1, 0, 1), cmap=cmap, vmin=-0.5, vmax=2.5, alpha=0.55)
-    m_threshold, e_threshold = spec.thresholds
-    ax.axhline(m_threshold, color="#222222", ls="--", lw=1.4)
-    ax.axvline(e_threshold, color="#222222", ls="--", lw=1.4)
-    ax.text(0.01, m_threshold + 0.01, f"child's motivation threshold {m_threshold:g}", fontsize=8)
-    ax.text(e_threshold + 0.01, 0.02, f"engagement threshold {e_threshold:g}", fontsize=8, rotation=90)
-    _mark_wrong_decisions(ax, coached)
+    if not spec.observed:  # a real child's thresholds are not known: only what the robot learnt
+        m_threshold, e_threshold = spec.thresholds
+        ax.axhline(m_threshold, color="#222222", ls="--", lw=1.4)
+        ax.axvline(e_threshold, color="#222222", ls="--", lw=1.4)
+        ax.text(0.01, m_threshold + 0.01, f"child's motivation threshold {m_threshold:g}", fontsize=8)
+        ax.text(e_threshold + 0.01, 0.02, f"engagement threshold {e_threshold:g}", fontsize=8, rotation=90)
+        _mark_wrong_decisions(ax, coached)
     handles = [
         Patch(color=c, alpha=0.55, label=f"robot proposes {a}")
         for a, c in zip(ACTION_NAMES, ACTION_COLOURS, strict=True)
@@ -169,7 +170,9 @@ def policy_map(coached: Sequence[CoachedStep], spec: SessionSpec, learner: Learn
     fig.text(
         0.01,
         0.01,
-        "Thresholds and right/wrong come from the simulated child; a real child has no such rule.",
+        "An observed child: no thresholds are known, nothing is judged right or wrong."
+        if spec.observed
+        else "Thresholds and right/wrong come from the simulated child; a real child has no such rule.",
         fontsize=7,
         color="#555555",
     )

@@ -181,6 +181,8 @@ class ReviewPage(View):
     """The child's final performance, as the gauges cut it (``None``: no steps)."""
     chart_json: str
     """The charts' steps as JSON for a ``<script>`` element ("<" escaped: no text can close it)."""
+    observed: bool = False
+    """A real child, coded by people and sensors: there is no expert to score or replay against."""
 
     @classmethod
     def of(cls, live: LiveService, session_id: str) -> ReviewPage:
@@ -196,6 +198,7 @@ class ReviewPage(View):
             kinds[DecisionKind.TIMED_OUT],
             shown(records[-1].state_after[0]) if records else None,
             json.dumps(points, separators=(",", ":")).replace("<", "\\u003c"),
+            info.spec.observed,
         )
 
 

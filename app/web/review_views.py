@@ -34,6 +34,12 @@ ERROR_WORDS = {
 
 def map_alt(review: SessionReview) -> str:
     """The map's alt text: what it shows, the threshold lines and the marks, in words."""
+    if review.info.spec.observed:
+        return (
+            "What you taught the robot: its final policy over engagement (across, 0 to 1) and "
+            "motivation (up, 0 to 1), each region coloured by the action it proposes there; a real "
+            "child has no known thresholds, so none are drawn and no decision is marked wrong."
+        )
     m, e = review.info.spec.thresholds
     wrong = sum(s.quality is not DecisionQuality.RIGHT for s in review.coached)
     return (
@@ -58,9 +64,11 @@ class ReplayStep:
     window: str
     outcome: Outcome
     response: str
-    expert: str
-    coach: CoachLine
+    expert: str | None
+    """The expert's choice (``None``: an observed child, who has no expert)."""
+    coach: CoachLine | None
     quality: str
+    """The decision against the expert (``""``: no expert to judge it by)."""
     robot_after: str
     previous_mistake: int | None
     next_mistake: int | None
@@ -68,7 +76,8 @@ class ReplayStep:
     @property
     def said(self) -> str:
         """What a screen reader hears when the scrubber moves here."""
-        return f"Step {self.step} of {self.last}. {self.outcome.verdict} {self.coach.text}"
+        coached = "" if self.coach is None else f" {self.coach.text}"
+        return f"Step {self.step} of {self.last}. {self.outcome.verdict}{coached}"
 
 
 def _window(record: StepRecord) -> str:
@@ -89,8 +98,9 @@ def _robot_after(review: SessionReview, index: int) -> str:
 
 def replay_step(review: SessionReview, index: int) -> ReplayStep:
     """The replay's view of step ``index`` (in range: the route checks)."""
-    coached, info = review.coached[index], review.info
-    record = coached.record
+    info = review.info
+    coached = review.coached[index] if review.coached else None  # an observed child: no expert
+    record = review.records[index] if coached is None else coached.record
     errors = [s.step for s in review.coached if s.quality is not DecisionQuality.RIGHT]
     rt = record.response_time_ms
     return ReplayStep(
@@ -103,9 +113,11 @@ def replay_step(review: SessionReview, index: int) -> ReplayStep:
         window=_window(record),
         outcome=outcome(record, info),
         response="no response" if rt is None else f"{rt:.0f} ms",
-        expert=coached.expert_action.label,
-        coach=CoachLine(record.step, explain(coached, info.spec), coached.quality is DecisionQuality.RIGHT),
-        quality=coached.quality.value,
+        expert=None if coached is None else coached.expert_action.label,
+        coach=None
+        if coached is None
+        else CoachLine(record.step, explain(coached, info.spec), coached.quality is DecisionQuality.RIGHT),
+        quality="" if coached is None else coached.quality.value,
         robot_after=_robot_after(review, index),
         previous_mistake=max((s for s in errors if s < record.step), default=None),
         next_mistake=min((s for s in errors if s > record.step), default=None),

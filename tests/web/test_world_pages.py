@@ -212,3 +212,27 @@ def test_page_posts_need_the_csrf_token(browser_client: TestClient) -> None:
     assert c.post(f"/sessions/{sid}/observe", data=SEEN).status_code == 403
     ok = c.post(f"/sessions/{sid}/observe", data=SEEN, headers={"X-CSRF-Token": theirs, **HTMX})
     assert ok.status_code == 200
+
+
+def test_the_review_of_an_observed_child_judges_nothing_against_an_expert(client: TestClient) -> None:
+    sid = session(client)
+    for step in range(3):
+        client.post(
+            f"/api/sessions/{sid}/observations",
+            json={"performance": 0.2, "engagement": 0.7, "motivation": 0.4},
+        )
+        proposal = client.get(f"/api/sessions/{sid}/proposal").json()
+        client.post(f"/api/sessions/{sid}/decisions", json={"proposal_id": proposal["proposal_id"]})
+        client.post(f"/api/sessions/{sid}/done", json={"step": step, "status": "done"})
+    client.post(
+        f"/api/sessions/{sid}/observations", json={"performance": 0.5, "engagement": 0.7, "motivation": 0.4}
+    )
+    client.post(f"/api/sessions/{sid}/end")
+    review = client.get(f"/sessions/{sid}/review")
+    assert review.status_code == 200 and "you and the expert" not in review.text
+    card = client.get(f"/sessions/{sid}/scorecard")
+    assert card.status_code == 200 and 'id="no-expert"' in card.text
+    assert "Agreement with the expert" not in card.text
+    replay = client.get(f"/sessions/{sid}/replay", params={"step": 1})
+    assert replay.status_code == 200 and 'data-quality=""' in replay.text and "tag mistake" not in replay.text
+    assert client.get(f"/sessions/{sid}/map.png").headers["content-type"] == "image/png"
