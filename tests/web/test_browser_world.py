@@ -10,6 +10,7 @@ import json
 import re
 import statistics
 from collections.abc import Callable
+from datetime import datetime
 from pathlib import Path
 
 import pytest
@@ -309,3 +310,51 @@ def test_escape_on_either_page_reaches_the_robot(
         f"p50 {statistics.median(ordered):.0f} ms, p99 {ordered[-1]:.0f} ms"
     )
     assert len(ordered) == TRIES
+
+
+#: Kept by the supervisor's page: when each step's proposal card was drawn (``Date.now()``).
+DRAWN = """() => {
+  window.__drawn = {};
+  new MutationObserver(() => {
+    const card = document.getElementById("pending");
+    const id = card && card.dataset.proposalId;
+    if (id && !(id in window.__drawn)) window.__drawn[id] = Date.now();
+  }).observe(document.body, { subtree: true, childList: true, attributes: true });
+}"""
+
+
+def test_from_the_robots_done_to_the_next_proposal_on_the_page(
+    page: Page,
+    live_server: ServerThread,
+    mqtt_url: str,
+    reference_robot: Callable[..., RobotProcess],
+    tmp_path: Path,
+) -> None:
+    """From the robot's ``done`` (its log's clock, the same machine's) to the next proposal's card
+    drawn on the supervisor's page, 20 steps of a simulated child with an MQTT robot; printed."""
+    prefix, log = unique_prefix(), tmp_path / "robot.jsonl"
+    reference_robot("--broker", mqtt_url, "--prefix", prefix, "--delay", "0.02", "--log", str(log))
+    robot = {"kind": "mqtt", "broker": mqtt_url, "prefix": prefix}
+    with SupervisorClient(live_server.url) as api:
+        sid = str(
+            api.create_session(learner="sparc", seed=2, countdown_s=None, coach=False, robot=robot)["id"]
+        )
+    supervisor_page(page, live_server, sid)
+    page.evaluate(DRAWN)
+    for step in range(20):
+        expect(page.locator("#proposal-title")).to_contain_text(f"step {step}")
+        expect(page.locator("#accept")).to_be_enabled()
+        page.keyboard.press(" ")
+    expect(page.locator("#proposal-title")).to_contain_text("step 20")
+    drawn = page.evaluate("window.__drawn")
+    answered = {
+        r["step"]: datetime.fromisoformat(r["answered_at"]).timestamp() * 1000
+        for r in map(json.loads, log.read_text().splitlines())
+        if r["session_id"] == sid
+    }
+    gaps = sorted(drawn[f"{sid}:{step + 1}"] - answered[step] for step in range(20))
+    assert len(gaps) == 20 and gaps[0] > 0  # each card came after its step's done
+    print(
+        f"\nrobot's done → the next proposal drawn on the page: p50 {statistics.median(gaps):.0f} ms, "
+        f"p99 {gaps[-1]:.0f} ms over 20"
+    )
