@@ -227,6 +227,8 @@ def test_a_hundred_steps_observer_sensor_supervisor_and_robot(
                 if key != " ":
                     assert overrides[key]  # the key named an action
             expect(page.locator("#step-count")).to_have_text(str(STEPS))
+            # The last step is complete once the proposal after it is on the page.
+            expect(page.locator("#proposal-title")).to_contain_text(f"step {STEPS}")
             steps = api.steps(sid)
             export = api.export(sid, "csv").decode()
     finally:
