@@ -19,7 +19,7 @@ from fastapi.templating import Jinja2Templates
 
 from app.accounts import AccountService, BadCredentials, SignIn, Throttled
 from app.config import Settings
-from app.domain import Permission
+from app.domain import GRANTS, Permission
 from app.store import AccountError
 from app.web.auth import COOKIE, Forbidden, Principal, UserDep, allow, page_user, same_origin
 from app.web.deps import AccountsDep, SettingsDep, TemplatesDep
@@ -55,7 +55,10 @@ def _throttled(response: Response, exc: Throttled) -> Response:
 
 
 def signed_in(request: Request, settings: Settings, signed: SignIn, to: str) -> Response:
-    """Go to ``to`` with the new sign-in's cookie set."""
+    """Go to ``to`` with the new sign-in's cookie set (an observer's home is the sessions they
+    were given: the studio's home is not theirs)."""
+    if to == "/" and Permission.SUPERVISE not in GRANTS[signed.session.user.role]:
+        to = "/observe"
     response = RedirectResponse(to, status_code=status.HTTP_303_SEE_OTHER)
     secure = settings.secure_cookies if settings.secure_cookies is not None else request.url.scheme == "https"
     response.set_cookie(

@@ -116,6 +116,26 @@ def said(request: Request, templates: Jinja2Templates, back: str, text: str, cod
     return templates.TemplateResponse(request, "message.html", ctx, status_code=code)
 
 
+@dataclass(frozen=True, slots=True)
+class GivenSessions(View):
+    """An observer's home: the sessions not ended that were given to them, each to its observer page."""
+
+    template: ClassVar[str] = "observe_home.html"
+    sessions: tuple[SessionInfo, ...]
+
+
+@router.get("/observe", response_class=HTMLResponse)
+def given_sessions(request: Request, user: UserDep, live: LiveDep, templates: TemplatesDep) -> Response:
+    """The sessions given to the person who asks (an observer's first page after signing in)."""
+    me = user.user.username
+    given = [
+        info
+        for info in live.list_sessions()
+        if me in info.observers and info.status is not Status.ENDED and info.spec.observed
+    ]
+    return show(request, templates, GivenSessions(tuple(given)))
+
+
 @router.get("/sessions/{session_id}/observe", response_class=HTMLResponse)
 @for_observers
 def observe_page(request: Request, session_id: str, live: LiveDep, templates: TemplatesDep) -> Response:

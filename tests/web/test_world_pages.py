@@ -236,3 +236,18 @@ def test_the_review_of_an_observed_child_judges_nothing_against_an_expert(client
     replay = client.get(f"/sessions/{sid}/replay", params={"step": 1})
     assert replay.status_code == 200 and 'data-quality=""' in replay.text and "tag mistake" not in replay.text
     assert client.get(f"/sessions/{sid}/map.png").headers["content-type"] == "image/png"
+
+
+def test_an_observer_signs_in_to_the_sessions_given_to_them(
+    browser_client: TestClient, client: TestClient, settings: Settings
+) -> None:
+    add_user(settings, "sam", "observer", PASSWORD)
+    given, other = session(client, name="Given to sam"), session(client, name="Not given")
+    client.put(f"/api/sessions/{given}/observers", json={"observers": ["sam"]})
+    form = {"username": "sam", "password": PASSWORD, "next": "/"}
+    signed = browser_client.post("/login", data=form, follow_redirects=False)
+    assert signed.status_code == 303 and signed.headers["location"] == "/observe"
+    home = browser_client.get("/observe")
+    assert home.status_code == 200
+    assert f'href="/sessions/{given}/observe"' in home.text and other not in home.text
+    assert browser_client.get("/").status_code == 403  # the studio's home is not an observer's
