@@ -11,17 +11,18 @@ from app.learner.inputs import N_INPUTS
 
 
 class Ensemble:
-    """``members`` ReLU MLPs 3-``hidden``-3, stored as batched views of one flat tensor.
+    """``members`` ReLU MLPs ``inputs``-``hidden``-3 (3 inputs, 4 with an age), stored as batched
+    views of one flat tensor.
 
     The layouts are the ones ``torch.baddbmm`` wants, so no pass needs a transpose of the
-    weights: ``w1 (K, 3, H)``, ``b1 (K, 1, H)``, ``w2 (K, H, 3)``, ``b2 (K, 1, 3)``.
+    weights: ``w1 (K, inputs, H)``, ``b1 (K, 1, H)``, ``w2 (K, H, 3)``, ``b2 (K, 1, 3)``.
     """
 
-    def __init__(self, members: int, hidden: int) -> None:
-        self.members, self.hidden = members, hidden
+    def __init__(self, members: int, hidden: int, inputs: int = N_INPUTS) -> None:
+        self.members, self.hidden, self.inputs = members, hidden, inputs
         k, h = members, hidden
         self.shapes = {
-            "w1": (k, N_INPUTS, h),
+            "w1": (k, inputs, h),
             "b1": (k, 1, h),
             "w2": (k, h, N_ACTIONS),
             "b2": (k, 1, N_ACTIONS),
@@ -48,7 +49,7 @@ class Ensemble:
 
     def initialise(self, scale: float, generator: torch.Generator) -> None:
         """Uniform in ``±scale / sqrt(fan_in)``, weights and biases, from ``generator``."""
-        fan_in = {"w1": N_INPUTS, "b1": N_INPUTS, "w2": self.hidden, "b2": self.hidden}
+        fan_in = {"w1": self.inputs, "b1": self.inputs, "w2": self.hidden, "b2": self.hidden}
         for name, view in self.params.items():
             bound = scale / math.sqrt(fan_in[name])
             view.uniform_(-bound, bound, generator=generator)
@@ -62,9 +63,9 @@ class Ensemble:
         self.params["b2"].mul_(factor * factor)
 
     def logits(self, x: torch.Tensor) -> torch.Tensor:
-        """Every member's logits: ``x (K, B, 3)``, or one shared input ``(3,)``, to ``(K, B, 3)``."""
+        """Every member's logits: ``x (K, B, inputs)``, or one input ``(inputs,)``, to ``(K, B, 3)``."""
         p = self.params
-        x = x.expand(self.members, 1, N_INPUTS) if x.dim() == 1 else x
+        x = x.expand(self.members, 1, self.inputs) if x.dim() == 1 else x
         h = torch.relu(torch.baddbmm(p["b1"], x, p["w1"]))
         return torch.baddbmm(p["b2"], h, p["w2"])
 

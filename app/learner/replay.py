@@ -120,21 +120,24 @@ class Replay:
 
     # -- drawing ---------------------------------------------------------------------------
 
-    def minibatch(self, generator: torch.Generator, *, only_new: bool = False) -> torch.Tensor:
+    def minibatch(
+        self, generator: torch.Generator, *, only_new: bool = False, ages: bool = False
+    ) -> torch.Tensor:
         """Per member the rows of a minibatch ``(members, b, 6)``, raw: the newest decision, then
-        draws (every decision once while they are no more than ``batch_size``)."""
+        draws (every decision once while they are no more than ``batch_size``). ``ages``: a
+        seventh column, each row's age (how many decisions were kept after it)."""
         n, k, b, p = self.decisions, self.members, self.batch_size, self.prior
         if p and n > p:
             new = n - p
             if self.strength == 0.0 and new <= b:  # no prior one is drawn: as a fresh learner
-                return self._rows[p:n].expand(k, new, -1)
+                return self._all(p, ages).expand(k, new, -1)
             strength = 0.0 if only_new else self.strength
             q = round((b - 1) * strength / (strength + new))
             r = round((b - 1 - q) * self.recent_share)
             self._low_np[1 : q + 1], self._span_np[1 : q + 1] = 0.0, p
             start, span = q + 1, new
         elif n <= b:
-            return self._rows[:n].expand(k, n, -1)
+            return self._all(0, ages).expand(k, n, -1)
         else:
             p, r, start, span = 0, self._recent_columns, 1, n - 1
         recent_low = max(p, n - 1 - self.recent_window)
@@ -144,7 +147,20 @@ class Replay:
         u = torch.rand((k, b), generator=generator, dtype=torch.float64)
         self._by_recency(u, start + r)
         index = torch.addcmul(self._low, u, self._span).long()  # floor: values are >= 0
-        return torch.index_select(self._rows, 0, index.view(-1)).view(k, b, -1)
+        rows = torch.index_select(self._rows, 0, index.view(-1)).view(k, b, -1)
+        if not ages:
+            return rows
+        age = (n - 1 - index).to(rows.dtype).unsqueeze(2)
+        return torch.cat((rows, age), dim=2)
+
+    def _all(self, start: int, ages: bool) -> torch.Tensor:
+        """Kept decisions ``start:``, with their ages as a last column if ``ages``."""
+        n = self.decisions
+        rows = self._rows[start:n]
+        if not ages:
+            return rows
+        age = torch.arange(n - 1 - start, -1, -1, dtype=rows.dtype).unsqueeze(1)
+        return torch.cat((rows, age), dim=1)
 
     def _by_recency(self, u: torch.Tensor, first: int) -> None:
         """Columns ``first:`` of ``u`` (uniform in [0, 1)) redrawn by recency: one minus a

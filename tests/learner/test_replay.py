@@ -102,3 +102,16 @@ def test_a_state_dict_round_trip_keeps_the_decisions_and_the_prior_marking() -> 
     assert np.array_equal(again.rows(), replay.rows()) and (again.prior, again.strength) == (120, 5.0)
     g1, g2 = torch.Generator().manual_seed(3), torch.Generator().manual_seed(3)
     assert torch.equal(again.minibatch(g1), replay.minibatch(g2))
+
+
+def test_ages_are_a_seventh_column_counted_from_the_newest() -> None:
+    few = filled(50, batch_size=64)
+    rows = few.minibatch(torch.Generator(), ages=True)
+    assert rows.shape == (2, 50, 7)
+    assert np.array_equal(rows[0, :, 6].numpy(), 49 - drawn_index(few, rows[:1]))
+    many = filled(2000, batch_size=129)
+    rows = many.minibatch(torch.Generator().manual_seed(0), ages=True)
+    assert rows.shape == (2, 129, 7)
+    assert np.array_equal(rows[..., 6].numpy().reshape(-1), 1999 - drawn_index(many, rows))
+    without = many.minibatch(torch.Generator().manual_seed(0))
+    assert torch.equal(rows[..., :6], without)  # the same draws
