@@ -17,6 +17,7 @@ PARTS: dict[str, str] = {
     "inputs": "the input standardiser (`inputs.py`)",
     "schedule": "how many updates a decision gets",
     "change": "the change detector (`change.py`) and what a detected change does",
+    "drift": "the drift detector (`drift.py`)",
     "prior": "what becomes of earlier knowledge (`as_prior`, a detected change)",
     "linear": "the linear expert (`linear.py`)",
     "tree": "the tree expert (`tree.py`)",
@@ -79,6 +80,15 @@ class SparcConfig:
     beta1: float = knob(0.9, "networks", _half_open_unit, "Adam's first-moment decay.")
     beta2: float = knob(0.999, "networks", _half_open_unit, "Adam's second-moment decay.")
     eps: float = knob(1e-8, "networks", _positive, "Adam's denominator floor.")
+    age_input: int = knob(
+        0,
+        "networks",
+        _non_negative,
+        "0: the networks see the three inputs. Else a fourth: while the drift detector fires "
+        "(drift_on), a decision's age a (decisions kept after it) as -a / age_input, else 0; 0 when "
+        "proposing: a drifting child's old decisions are explained by their age instead of "
+        "outvoting the new ones, and the boundary is carried on where they point.",
+    )
     init_scale: float = knob(
         1.0,
         "networks",
@@ -225,6 +235,36 @@ class SparcConfig:
         "decision alike (1: never, the default: 0.025 took a drifting child's last-200 rate from "
         "4.3 to 4.0 % and cost a pretrained learner about one intervention in 1000).",
     )
+    # -- drift -------------------------------------------------------------------------------
+    drift_on: float = knob(
+        1.0,
+        "drift",
+        _unit,
+        "The child is taken to drift (age_input) once the rate of overrides (the supervisor ran another "
+        "action than the proposal; an exponential average over drift_window decisions) rises above "
+        "this, after drift_warmup decisions (1: never).",
+    )
+    drift_off: float = knob(
+        0.0,
+        "drift",
+        _unit,
+        "...and until the rate falls below this, at most drift_on (0: until a detected change or "
+        "as_prior): what a detected drift turns on lowers the rate, it must not turn itself off.",
+    )
+    drift_window: int = knob(
+        250,
+        "drift",
+        _positive,
+        "The decisions the drift detector's rate averages over: longer than rate_window, so that a "
+        "settled child's rate of about 1 % seldom looks like a drifting child's 4-5 %.",
+    )
+    drift_warmup: int = knob(
+        400,
+        "drift",
+        _non_negative,
+        "Decisions of a child (from the start, as_prior or a detected change) before a drift can be "
+        "detected: a child being learnt is overridden often.",
+    )
     # -- prior -------------------------------------------------------------------------------
     prior_strength: float = knob(
         20.0,
@@ -337,6 +377,8 @@ class SparcConfig:
             if isinstance(value, bool) or not isinstance(value, numeric) or not ok(value):
                 kind = "a number" if isinstance(f.default, float) else "an integer"
                 raise ValueError(f"{f.name} must be {kind} {_WHAT[ok]}, got {value!r}")
+        if self.drift_off > self.drift_on:
+            raise ValueError(f"drift_off must be at most drift_on ({self.drift_on}), got {self.drift_off!r}")
 
     @classmethod
     def from_saved(cls, saved: dict[str, Any]) -> SparcConfig:

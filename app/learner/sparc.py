@@ -20,6 +20,10 @@ each a part with its own file and tests:
 6. **The experts** beside the networks while the learner is new to a child: a tree
    (:class:`~app.learner.tree.TreeExpert`) and a logistic model
    (:class:`~app.learner.linear.LinearPath`); :meth:`SparcLearner.propose` says who proposes.
+7. **The drift detector** (:class:`~app.learner.drift.DriftDetector`): while the rate of
+   overrides stays up once the child is learnt (a slow drift), the networks get a fourth input,
+   each decision's age (``age_input``), so the old decisions are explained by their age instead
+   of outvoting the new ones; proposals are made at age 0.
 
 Where the learner is with its child is a :class:`Phase`, computed once per decision.
 
@@ -40,10 +44,11 @@ import torch
 from app.domain import N_ACTIONS, Proposal
 from app.learner.base import as_input, seeded_generator
 from app.learner.change import ChangeDetector
+from app.learner.drift import DriftDetector
 from app.learner.ensemble import Ensemble
 from app.learner.inputs import N_INPUTS, Standardiser
 from app.learner.linear import LinearPath, combine, combined_action
-from app.learner.replay import Replay
+from app.learner.replay import WIDTH, Replay
 from app.learner.settings import SparcConfig
 from app.learner.tree import TreeExpert, Window, tree_proposal
 
@@ -89,14 +94,16 @@ def _winner(probs: list[float]) -> tuple[int, float]:
     return max(range(N_ACTIONS), key=probs.__getitem__), min(1.0, max(0.0, ranked[0] - ranked[1]))
 
 
-@dataclass(frozen=True, slots=True)
+@dataclass(slots=True)
 class _Guess:
-    """The networks' proposal for one input (``learn`` on the same input then knows at once
-    whether, and how sure, it was surprised)."""
+    """The networks' proposal for one input, and what was proposed (``learn`` on the same input
+    then knows at once whether, and how sure, it was surprised, and whether it was overridden)."""
 
     values: list[float]
     action: int
     confidence: float
+    proposed: int = -1
+    """The action proposed (by whoever proposed: the experts or the networks)."""
 
 
 class SparcLearner:
@@ -113,7 +120,7 @@ class SparcLearner:
 
     def _build(self) -> None:
         c = self.config
-        self.net = Ensemble(c.members, c.hidden)
+        self.net = Ensemble(c.members, c.hidden, N_INPUTS + (1 if c.age_input else 0))
         self.replay = Replay(
             members=c.members,
             batch_size=c.batch_size,
@@ -129,6 +136,9 @@ class SparcLearner:
             window=c.change_window,
             gap=c.change_gap,
             settled=c.change_settled,
+        )
+        self.drift = DriftDetector(
+            on=c.drift_on, off=c.drift_off, window=c.drift_window, warmup=c.drift_warmup
         )
         self.linear = LinearPath(c.linear_ridge, iterations=c.linear_iterations)
         self.tree = TreeExpert(
@@ -149,6 +159,7 @@ class SparcLearner:
         about ``rate_window`` decisions): where it is high the child is seen through noise, or
         moves, and the schedule and the replay say so."""
         self._guess: _Guess | None = None
+        self._now = torch.zeros(1)
 
     # -- where the learner is ----------------------------------------------------------------
 
@@ -174,8 +185,11 @@ class SparcLearner:
     # -- propose ----------------------------------------------------------------------------
 
     def _mean_probabilities(self, x: torch.Tensor) -> list[float]:
+        z = self.inputs(x)
+        if self.config.age_input:
+            z = torch.cat((z, self._now))  # the present: age 0
         with torch.no_grad():
-            total = torch.softmax(self.net.logits(self.inputs(x)), dim=2).sum(dim=0)
+            total = torch.softmax(self.net.logits(z), dim=2).sum(dim=0)
         k = self.config.members
         return [q / k for q in total.tolist()[0]]
 
@@ -191,8 +205,10 @@ class SparcLearner:
         x = as_input(obs)
         net = self._mean_probabilities(x)
         action, confidence = _winner(net)
-        self._guess = _Guess(x.tolist(), action, confidence)
+        guess = _Guess(x.tolist(), action, confidence)
         probs, action, confidence = self._choose(self.phase(), x.numpy(), net, action, confidence)
+        guess.proposed = action
+        self._guess = guess
         return Proposal(action, tuple(2.0 * q - 1.0 for q in probs), confidence)
 
     def _choose(
@@ -226,9 +242,10 @@ class SparcLearner:
         values = x.tolist()
         guess, self._guess = self._guess, None
         if guess is not None and guess.values == values:
-            predicted, confidence = guess.action, guess.confidence
+            predicted, confidence, proposed = guess.action, guess.confidence, guess.proposed
         else:
             predicted, confidence = _winner(self._mean_probabilities(x))
+            proposed = predicted
         self.replay.add(values, action)
         self.inputs.add(values)
         self.clock += 1
@@ -236,6 +253,7 @@ class SparcLearner:
         due = self.replay.decisions % c.update_every == 0  # before supersede moves the count
         surprised = predicted != action
         self.surprise_rate += (float(surprised) - self.surprise_rate) / c.rate_window
+        self.drift.update(proposed != action)  # the supervisor overrode the proposal
         self.replay.half_life = c.half_life if self.surprise_rate > c.moving_rate else 0
         if surprised:
             self.surprises += 1
@@ -257,6 +275,7 @@ class SparcLearner:
         drawn), the input statistics short and the weights shrunk."""
         c = self.config
         before = self.replay.decisions - (self.clock - self.detector.run_start) - 1
+        self.drift.restart()
         if before > self.replay.prior:
             self._mark_prior(before, 0.0, c.change_inputs)
 
@@ -285,8 +304,15 @@ class SparcLearner:
     def _update(self, *, only_new: bool = False) -> None:
         """One Adam step (PyTorch's formulation, no weight decay) on every member at once."""
         c = self.config
-        rows = self.inputs(self.replay.minibatch(self._generator, only_new=only_new))
-        self.net.backward(rows[..., :N_INPUTS], rows[..., N_INPUTS:])
+        if not c.age_input:
+            rows = self.inputs(self.replay.minibatch(self._generator, only_new=only_new))
+            self.net.backward(rows[..., :N_INPUTS], rows[..., N_INPUTS:])
+        else:
+            drawn = self.replay.minibatch(self._generator, only_new=only_new, ages=True)
+            rows = self.inputs(drawn[..., :WIDTH])
+            scale = -1.0 / c.age_input if self.drift.drift_detected else 0.0  # else: all "now"
+            x = torch.cat((rows[..., :N_INPUTS], drawn[..., WIDTH:] * scale), dim=2)
+            self.net.backward(x, rows[..., N_INPUTS:])
         self.net.adam_step(c.learning_rate, c.beta1, c.beta2, c.eps)
 
     # -- a new child -------------------------------------------------------------------------
@@ -326,6 +352,7 @@ class SparcLearner:
         c = self.config
         self._mark_prior(self.replay.decisions, c.prior_strength, c.prior_inputs)
         self.detector.restart(self.clock, new_child=True)  # a new child surprises anyway
+        self.drift.restart()
         self.surprise_rate = 0.0  # none of the new child's surprises seen yet
         self.replay.half_life = 0
         self._guess = None
@@ -382,6 +409,7 @@ class SparcLearner:
             "generator": self._generator.get_state(),
             "prior": replay["prior"],
             "linear": self.linear.state_dict(),
+            "drift": self.drift.state_dict(),
             "tree": self.tree.state_dict(self.phase().tree.keeps_old),
         }
 
@@ -410,5 +438,6 @@ class SparcLearner:
         self.detector.load_state_dict(change)
         self._generator.set_state(state["generator"])
         self.linear.load_state_dict(state.get("linear"))
+        self.drift.load_state_dict(state.get("drift"))  # absent: saved before the detector
         # absent: saved before the tree, regrown when due
         self.tree.load_state_dict(state.get("tree"), self.clock - self.replay.decisions)

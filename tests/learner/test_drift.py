@@ -1,0 +1,73 @@
+"""The sparc learner follows a drifting child: the drift detector and the age input it turns on."""
+
+from __future__ import annotations
+
+import pytest
+import torch
+
+from app.learner import make_learner
+from app.learner.settings import SparcConfig
+from tests.learner.conftest import proposals, round_trip, stream
+
+DRIFT = {"age_input": 100, "drift_on": 0.035, "drift_off": 0.0, "drift_window": 250, "drift_warmup": 400}
+
+
+def supervised(learner, child: str, steps: int, *, drift: bool, seed: int = 0) -> int:
+    """Run ``learner`` on ``child`` (its thresholds drifting by 0.2 over 1,000 steps if ``drift``)
+    with the supervisor that follows them; the interventions."""
+    from app.engine import run
+    from app.sim import ChildEnv, ThresholdDrift, get_profile
+    from app.supervisor import FollowingSupervisor
+
+    env = ChildEnv(get_profile(child), drift=ThresholdDrift(0.2, 1000) if drift else None)
+    return sum(r.intervened for r in run(env, learner, FollowingSupervisor(env), steps, seed=seed))
+
+
+def test_without_age_input_the_networks_see_three_inputs() -> None:
+    assert make_learner("sparc", seed=0).net.inputs == 3  # type: ignore[attr-defined]
+    assert make_learner("sparc", seed=0, **DRIFT).net.inputs == 4  # type: ignore[attr-defined]
+
+
+def test_a_drifting_child_is_detected_and_a_settled_one_is_not() -> None:
+    drifting = make_learner("sparc", seed=0, **DRIFT)
+    supervised(drifting, "high", 700, drift=True)
+    assert drifting.drift.drift_detected  # type: ignore[attr-defined]
+    settled = make_learner("sparc", seed=0, **DRIFT)
+    supervised(settled, "low", 700, drift=False)
+    assert not settled.drift.drift_detected  # type: ignore[attr-defined]
+
+
+def test_until_a_drift_is_detected_the_age_input_is_zero() -> None:
+    """Trained alike, a learner whose detector never fires and one with the age input but the
+    detector off learn the same weights: the fourth input is 0 for every decision."""
+    off = make_learner("sparc", seed=0, age_input=100)  # drift_on 1: never
+    short = make_learner("sparc", seed=0, **{**DRIFT, "drift_warmup": 10_000})
+    pairs = stream(300)
+    proposals(off, pairs)
+    proposals(short, pairs)
+    assert torch.allclose(off.net.flat, short.net.flat, atol=1e-5)  # type: ignore[attr-defined]
+
+
+def test_the_age_input_lowers_the_drifting_childs_interventions() -> None:
+    with_age = make_learner("sparc", seed=1, **DRIFT)
+    without = make_learner("sparc", seed=1)
+    assert supervised(with_age, "high", 1000, drift=True, seed=1) < supervised(
+        without, "high", 1000, drift=True, seed=1
+    )
+
+
+def test_the_detector_round_trips_and_as_prior_restarts_it() -> None:
+    learner = make_learner("sparc", seed=0, **DRIFT)
+    supervised(learner, "high", 600, drift=True)
+    again = make_learner("sparc", seed=0, **DRIFT)
+    again.load_state_dict(round_trip(learner))
+    assert again.drift.state_dict() == learner.drift.state_dict()  # type: ignore[attr-defined]
+    obs, _ = stream(1)[0]
+    assert again.propose(obs).scores == pytest.approx(learner.propose(obs).scores, abs=1e-6)
+    learner.as_prior()  # type: ignore[attr-defined]
+    assert not learner.drift.drift_detected and learner.drift.seen == 0  # type: ignore[attr-defined]
+
+
+def test_drift_off_above_drift_on_is_refused() -> None:
+    with pytest.raises(ValueError, match="drift_off"):
+        SparcConfig(drift_on=0.02, drift_off=0.03)
