@@ -48,11 +48,19 @@ class Ensemble:
         return views
 
     def initialise(self, scale: float, generator: torch.Generator) -> None:
-        """Uniform in ``±scale / sqrt(fan_in)``, weights and biases, from ``generator``."""
-        fan_in = {"w1": self.inputs, "b1": self.inputs, "w2": self.hidden, "b2": self.hidden}
+        """Uniform in ``±scale / sqrt(fan_in)``, weights and biases, from ``generator``, as for
+        three inputs: the weights of any further input start at 0 (so, until it is given, the
+        networks are those of three inputs, draw for draw)."""
+        fan_in = {"w1": N_INPUTS, "b1": N_INPUTS, "w2": self.hidden, "b2": self.hidden}
         for name, view in self.params.items():
             bound = scale / math.sqrt(fan_in[name])
-            view.uniform_(-bound, bound, generator=generator)
+            if name == "w1":
+                drawn = torch.empty((self.members, N_INPUTS, self.hidden)).uniform_(
+                    -bound, bound, generator=generator
+                )
+                view.zero_()[:, :N_INPUTS] = drawn
+            else:
+                view.uniform_(-bound, bound, generator=generator)
 
     def shrink(self, factor: float) -> None:
         """Weights of both layers and the hidden biases times ``factor``, the output biases times

@@ -243,9 +243,9 @@ class SparcLearner:
         guess, self._guess = self._guess, None
         if guess is not None and guess.values == values:
             predicted, confidence, proposed = guess.action, guess.confidence, guess.proposed
-        else:
+        else:  # learnt without a proposal (a retraining): no override to count
             predicted, confidence = _winner(self._mean_probabilities(x))
-            proposed = predicted
+            proposed = None
         self.replay.add(values, action)
         self.inputs.add(values)
         self.clock += 1
@@ -253,7 +253,8 @@ class SparcLearner:
         due = self.replay.decisions % c.update_every == 0  # before supersede moves the count
         surprised = predicted != action
         self.surprise_rate += (float(surprised) - self.surprise_rate) / c.rate_window
-        self.drift.update(proposed != action)  # the supervisor overrode the proposal
+        if proposed is not None:
+            self.drift.update(proposed != action)  # the supervisor overrode the proposal
         self.replay.half_life = c.half_life if self.surprise_rate > c.moving_rate else 0
         if surprised:
             self.surprises += 1

@@ -37,15 +37,25 @@ def test_a_drifting_child_is_detected_and_a_settled_one_is_not() -> None:
     assert not settled.drift.drift_detected  # type: ignore[attr-defined]
 
 
-def test_until_a_drift_is_detected_the_age_input_is_zero() -> None:
-    """Trained alike, a learner whose detector never fires and one with the age input but the
-    detector off learn the same weights: the fourth input is 0 for every decision."""
-    off = make_learner("sparc", seed=0, age_input=100)  # drift_on 1: never
-    short = make_learner("sparc", seed=0, **{**DRIFT, "drift_warmup": 10_000})
+def test_until_a_drift_is_detected_the_learner_is_the_one_without_an_age() -> None:
+    """The age's weights start at 0 and the age is 0 until the detector fires: the same
+    proposals, and the same weights on the three inputs, as a learner without the age input."""
+    plain = make_learner("sparc", seed=0)
+    aged = make_learner("sparc", seed=0, **{**DRIFT, "drift_warmup": 10_000})
     pairs = stream(300)
-    proposals(off, pairs)
-    proposals(short, pairs)
-    assert torch.allclose(off.net.flat, short.net.flat, atol=1e-5)  # type: ignore[attr-defined]
+    made = proposals(plain, pairs), proposals(aged, pairs)
+    assert [p.action for p in made[0]] == [p.action for p in made[1]]
+    w1 = aged.net.params["w1"]  # type: ignore[attr-defined]
+    assert torch.allclose(w1[:, :3], plain.net.params["w1"], atol=1e-5)  # type: ignore[attr-defined]
+    assert not w1[:, 3].any()
+
+
+def test_learning_without_proposals_counts_no_override() -> None:
+    """A retraining (learn without propose) is no supervised session: the detector sees nothing."""
+    learner = make_learner("sparc", seed=0, **{**DRIFT, "drift_warmup": 0})
+    for obs, action in stream(300):
+        learner.learn(obs, (action + 1) % 3)
+    assert learner.drift.seen == 0 and not learner.drift.drift_detected  # type: ignore[attr-defined]
 
 
 def test_the_age_input_lowers_the_drifting_childs_interventions() -> None:
