@@ -71,20 +71,28 @@ class Ensemble:
         self.params["b2"].mul_(factor * factor)
 
     def logits(self, x: torch.Tensor) -> torch.Tensor:
-        """Every member's logits: ``x (K, B, inputs)``, or one input ``(inputs,)``, to ``(K, B, 3)``."""
+        """Every member's logits: ``x (K, B, n)``, or one input ``(n,)``, to ``(K, B, 3)``; inputs
+        past the first ``n`` are taken as 0."""
         p = self.params
-        x = x.expand(self.members, 1, self.inputs) if x.dim() == 1 else x
-        h = torch.relu(torch.baddbmm(p["b1"], x, p["w1"]))
+        x = x.expand(self.members, 1, x.shape[0]) if x.dim() == 1 else x
+        h = torch.relu(torch.baddbmm(p["b1"], x, self._w1(x.shape[-1])))
         return torch.baddbmm(p["b2"], h, p["w2"])
+
+    def _w1(self, width: int) -> torch.Tensor:
+        """The first layer's weights of the first ``width`` inputs (the others are taken as 0)."""
+        w1 = self.params["w1"]
+        return w1 if width == self.inputs else w1[:, :width]
 
     def backward(self, x: torch.Tensor, onehot: torch.Tensor) -> None:
         """Gradients of the cross-entropy summed over members and minibatch, into ``self.grad``.
 
-        ``x (K, B, 3)`` and ``onehot (K, B, 3)`` are each member's minibatch. (A sum, not a
+        ``x (K, B, n)`` and ``onehot (K, B, 3)`` are each member's minibatch (inputs past the
+        first ``n`` taken as 0). (A sum, not a
         mean: Adam's steps do not depend on the gradients' scale, and it saves an operation.)
         """
         p, g = self.params, self.grads
-        h = torch.relu(torch.baddbmm(p["b1"], x, p["w1"]))  # (K, B, H)
+        width = x.shape[-1]
+        h = torch.relu(torch.baddbmm(p["b1"], x, self._w1(width)))  # (K, B, H)
         logits = torch.baddbmm(p["b2"], h, p["w2"])  # (K, B, 3)
         dlogits = torch.softmax(logits, dim=2).sub_(onehot)
         torch.bmm(h.transpose(1, 2), dlogits, out=g["w2"])
@@ -92,7 +100,11 @@ class Ensemble:
         # ReLU's derivative: h >= 0, so sign(h) is the 0/1 mask of the active nodes (a float
         # product: as cheap as aten's threshold_backward here, and a boolean mask is not).
         dz1 = torch.bmm(dlogits, self.w2t).mul_(torch.sign(h))
-        torch.bmm(x.transpose(1, 2), dz1, out=g["w1"])
+        if width == self.inputs:
+            torch.bmm(x.transpose(1, 2), dz1, out=g["w1"])
+        else:  # the missing inputs are 0: so are their weights' gradients
+            g["w1"][:, width:].zero_()
+            g["w1"][:, :width].copy_(torch.bmm(x.transpose(1, 2), dz1))
         torch.sum(dz1, dim=1, keepdim=True, out=g["b1"])
 
     def adam_step(self, lr: float, beta1: float, beta2: float, eps: float) -> None:

@@ -159,7 +159,6 @@ class SparcLearner:
         about ``rate_window`` decisions): where it is high the child is seen through noise, or
         moves, and the schedule and the replay say so."""
         self._guess: _Guess | None = None
-        self._now = torch.zeros(1)
 
     # -- where the learner is ----------------------------------------------------------------
 
@@ -185,11 +184,8 @@ class SparcLearner:
     # -- propose ----------------------------------------------------------------------------
 
     def _mean_probabilities(self, x: torch.Tensor) -> list[float]:
-        z = self.inputs(x)
-        if self.config.age_input:
-            z = torch.cat((z, self._now))  # the present: age 0
-        with torch.no_grad():
-            total = torch.softmax(self.net.logits(z), dim=2).sum(dim=0)
+        with torch.no_grad():  # with an age input: the present, age 0 (as if it were absent)
+            total = torch.softmax(self.net.logits(self.inputs(x)), dim=2).sum(dim=0)
         k = self.config.members
         return [q / k for q in total.tolist()[0]]
 
@@ -305,14 +301,13 @@ class SparcLearner:
     def _update(self, *, only_new: bool = False) -> None:
         """One Adam step (PyTorch's formulation, no weight decay) on every member at once."""
         c = self.config
-        if not c.age_input:
+        if not (c.age_input and self.drift.drift_detected):  # no age: every decision "now", 0
             rows = self.inputs(self.replay.minibatch(self._generator, only_new=only_new))
             self.net.backward(rows[..., :N_INPUTS], rows[..., N_INPUTS:])
         else:
             drawn = self.replay.minibatch(self._generator, only_new=only_new, ages=True)
             rows = self.inputs(drawn[..., :WIDTH])
-            scale = -1.0 / c.age_input if self.drift.drift_detected else 0.0  # else: all "now"
-            x = torch.cat((rows[..., :N_INPUTS], drawn[..., WIDTH:] * scale), dim=2)
+            x = torch.cat((rows[..., :N_INPUTS], drawn[..., WIDTH:] / -c.age_input), dim=2)
             self.net.backward(x, rows[..., N_INPUTS:])
         self.net.adam_step(c.learning_rate, c.beta1, c.beta2, c.eps)
 
