@@ -81,3 +81,20 @@ def test_the_detector_round_trips_and_as_prior_restarts_it() -> None:
 def test_drift_off_above_drift_on_is_refused() -> None:
     with pytest.raises(ValueError, match="drift_off"):
         SparcConfig(drift_on=0.02, drift_off=0.03)
+
+
+def test_the_networks_take_fewer_columns_than_inputs_as_zeros() -> None:
+    from app.learner.ensemble import Ensemble
+
+    net = Ensemble(2, 8, 4)
+    net.initialise(1.0, torch.Generator().manual_seed(0))
+    net.params["w1"][:, 3].uniform_(-1.0, 1.0, generator=torch.Generator().manual_seed(1))  # an age learnt
+    x = torch.rand((2, 16, 3), generator=torch.Generator().manual_seed(2))
+    onehot = torch.eye(3)[torch.randint(0, 3, (2, 16), generator=torch.Generator().manual_seed(3))]
+    padded = torch.cat((x, torch.zeros((2, 16, 1))), dim=2)
+    assert torch.allclose(net.logits(x), net.logits(padded), atol=1e-6)
+    net.backward(padded, onehot)
+    full = net.grad.clone()
+    net.backward(x, onehot)
+    assert torch.allclose(net.grad, full, atol=1e-6)
+    assert not net.grads["w1"][:, 3].any()
