@@ -81,7 +81,7 @@ class SparcConfig:
     beta2: float = knob(0.999, "networks", _half_open_unit, "Adam's second-moment decay.")
     eps: float = knob(1e-8, "networks", _positive, "Adam's denominator floor.")
     age_input: int = knob(
-        0,
+        100,
         "networks",
         _non_negative,
         "0: the networks see the three inputs. Else a fourth: while the drift detector fires "
@@ -237,12 +237,14 @@ class SparcConfig:
     )
     # -- drift -------------------------------------------------------------------------------
     drift_on: float = knob(
-        1.0,
+        0.035,
         "drift",
         _unit,
         "The child is taken to drift (age_input) once the rate of overrides (the supervisor ran another "
         "action than the proposal; an exponential average over drift_window decisions) rises above "
-        "this, after drift_warmup decisions (1: never).",
+        "this, after drift_warmup decisions (1: never): a settled child's is about 0.01, a drifting "
+        "child's 0.04-0.05; 0.035 took the drifting child's last-200 rate from 4.30 to 2.68 % (20 "
+        "seeds) and fired in 1 of the 60 own-child runs.",
     )
     drift_off: float = knob(
         0.0,
@@ -387,6 +389,7 @@ class SparcConfig:
         renamed = {"change_boost": "boost", "change_boost_surprises": "boost_surprise_updates"}
         known = {f.name for f in fields(cls)}
         values = {renamed.get(k, k): v for k, v in saved.items()}
+        values.setdefault("age_input", 0)  # saved before the age input: 3-input networks
         return cls(**{k: v for k, v in values.items() if k in known})
 
 

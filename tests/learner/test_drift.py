@@ -24,8 +24,22 @@ def supervised(learner, child: str, steps: int, *, drift: bool, seed: int = 0) -
 
 
 def test_without_age_input_the_networks_see_three_inputs() -> None:
-    assert make_learner("sparc", seed=0).net.inputs == 3  # type: ignore[attr-defined]
+    assert make_learner("sparc", seed=0, age_input=0).net.inputs == 3  # type: ignore[attr-defined]
     assert make_learner("sparc", seed=0, **DRIFT).net.inputs == 4  # type: ignore[attr-defined]
+
+
+def test_a_state_saved_before_the_age_input_loads_with_three_inputs() -> None:
+    old = make_learner("sparc", seed=0, age_input=0)
+    proposals(old, stream(200))
+    state = round_trip(old)
+    for key in ("age_input", "drift_on", "drift_off", "drift_window", "drift_warmup"):
+        del state["config"][key]
+    del state["drift"]
+    again = make_learner("sparc", seed=1)
+    again.load_state_dict(state)
+    assert again.config.age_input == 0 and again.net.inputs == 3  # type: ignore[attr-defined]
+    obs, _ = stream(1, seed=5)[0]
+    assert again.propose(obs).scores == pytest.approx(old.propose(obs).scores, abs=1e-6)
 
 
 def test_a_drifting_child_is_detected_and_a_settled_one_is_not() -> None:
@@ -40,7 +54,7 @@ def test_a_drifting_child_is_detected_and_a_settled_one_is_not() -> None:
 def test_until_a_drift_is_detected_the_learner_is_the_one_without_an_age() -> None:
     """The age's weights start at 0 and the age is 0 until the detector fires: the same
     proposals, and the same weights on the three inputs, as a learner without the age input."""
-    plain = make_learner("sparc", seed=0)
+    plain = make_learner("sparc", seed=0, age_input=0)
     aged = make_learner("sparc", seed=0, **{**DRIFT, "drift_warmup": 10_000})
     pairs = stream(300)
     made = proposals(plain, pairs), proposals(aged, pairs)
@@ -59,11 +73,15 @@ def test_learning_without_proposals_counts_no_override() -> None:
 
 
 def test_the_age_input_lowers_the_drifting_childs_interventions() -> None:
-    with_age = make_learner("sparc", seed=1, **DRIFT)
-    without = make_learner("sparc", seed=1)
-    assert supervised(with_age, "high", 1000, drift=True, seed=1) < supervised(
-        without, "high", 1000, drift=True, seed=1
-    )
+    """Two seeds of the drifting ``high`` child (on the bench, 20 seeds: 5.6 -> 3.4 % in the last 200)."""
+
+    def total(config: dict) -> int:
+        return sum(
+            supervised(make_learner("sparc", seed=s, **config), "high", 1000, drift=True, seed=s)
+            for s in (1, 2)
+        )
+
+    assert total(DRIFT) < total({"age_input": 0})
 
 
 def test_the_detector_round_trips_and_as_prior_restarts_it() -> None:
