@@ -11,17 +11,18 @@ from app.learner.inputs import N_INPUTS
 
 
 class Ensemble:
-    """``members`` ReLU MLPs 3-``hidden``-3, stored as batched views of one flat tensor.
+    """``members`` ReLU MLPs ``inputs``-``hidden``-3 (3 inputs, 4 with an age), stored as batched
+    views of one flat tensor.
 
     The layouts are the ones ``torch.baddbmm`` wants, so no pass needs a transpose of the
-    weights: ``w1 (K, 3, H)``, ``b1 (K, 1, H)``, ``w2 (K, H, 3)``, ``b2 (K, 1, 3)``.
+    weights: ``w1 (K, inputs, H)``, ``b1 (K, 1, H)``, ``w2 (K, H, 3)``, ``b2 (K, 1, 3)``.
     """
 
-    def __init__(self, members: int, hidden: int) -> None:
-        self.members, self.hidden = members, hidden
+    def __init__(self, members: int, hidden: int, inputs: int = N_INPUTS) -> None:
+        self.members, self.hidden, self.inputs = members, hidden, inputs
         k, h = members, hidden
         self.shapes = {
-            "w1": (k, N_INPUTS, h),
+            "w1": (k, inputs, h),
             "b1": (k, 1, h),
             "w2": (k, h, N_ACTIONS),
             "b2": (k, 1, N_ACTIONS),
@@ -47,11 +48,19 @@ class Ensemble:
         return views
 
     def initialise(self, scale: float, generator: torch.Generator) -> None:
-        """Uniform in ``±scale / sqrt(fan_in)``, weights and biases, from ``generator``."""
+        """Uniform in ``±scale / sqrt(fan_in)``, weights and biases, from ``generator``, as for
+        three inputs: the weights of any further input start at 0 (so, until it is given, the
+        networks are those of three inputs, draw for draw)."""
         fan_in = {"w1": N_INPUTS, "b1": N_INPUTS, "w2": self.hidden, "b2": self.hidden}
         for name, view in self.params.items():
             bound = scale / math.sqrt(fan_in[name])
-            view.uniform_(-bound, bound, generator=generator)
+            if name == "w1":
+                drawn = torch.empty((self.members, N_INPUTS, self.hidden)).uniform_(
+                    -bound, bound, generator=generator
+                )
+                view.zero_()[:, :N_INPUTS] = drawn
+            else:
+                view.uniform_(-bound, bound, generator=generator)
 
     def shrink(self, factor: float) -> None:
         """Weights of both layers and the hidden biases times ``factor``, the output biases times
@@ -62,20 +71,28 @@ class Ensemble:
         self.params["b2"].mul_(factor * factor)
 
     def logits(self, x: torch.Tensor) -> torch.Tensor:
-        """Every member's logits: ``x (K, B, 3)``, or one shared input ``(3,)``, to ``(K, B, 3)``."""
+        """Every member's logits: ``x (K, B, n)``, or one input ``(n,)``, to ``(K, B, 3)``; inputs
+        past the first ``n`` are taken as 0."""
         p = self.params
-        x = x.expand(self.members, 1, N_INPUTS) if x.dim() == 1 else x
-        h = torch.relu(torch.baddbmm(p["b1"], x, p["w1"]))
+        x = x.expand(self.members, 1, x.shape[0]) if x.dim() == 1 else x
+        h = torch.relu(torch.baddbmm(p["b1"], x, self._w1(x.shape[-1])))
         return torch.baddbmm(p["b2"], h, p["w2"])
+
+    def _w1(self, width: int) -> torch.Tensor:
+        """The first layer's weights of the first ``width`` inputs (the others are taken as 0)."""
+        w1 = self.params["w1"]
+        return w1 if width == self.inputs else w1[:, :width]
 
     def backward(self, x: torch.Tensor, onehot: torch.Tensor) -> None:
         """Gradients of the cross-entropy summed over members and minibatch, into ``self.grad``.
 
-        ``x (K, B, 3)`` and ``onehot (K, B, 3)`` are each member's minibatch. (A sum, not a
+        ``x (K, B, n)`` and ``onehot (K, B, 3)`` are each member's minibatch (inputs past the
+        first ``n`` taken as 0). (A sum, not a
         mean: Adam's steps do not depend on the gradients' scale, and it saves an operation.)
         """
         p, g = self.params, self.grads
-        h = torch.relu(torch.baddbmm(p["b1"], x, p["w1"]))  # (K, B, H)
+        width = x.shape[-1]
+        h = torch.relu(torch.baddbmm(p["b1"], x, self._w1(width)))  # (K, B, H)
         logits = torch.baddbmm(p["b2"], h, p["w2"])  # (K, B, 3)
         dlogits = torch.softmax(logits, dim=2).sub_(onehot)
         torch.bmm(h.transpose(1, 2), dlogits, out=g["w2"])
@@ -83,7 +100,11 @@ class Ensemble:
         # ReLU's derivative: h >= 0, so sign(h) is the 0/1 mask of the active nodes (a float
         # product: as cheap as aten's threshold_backward here, and a boolean mask is not).
         dz1 = torch.bmm(dlogits, self.w2t).mul_(torch.sign(h))
-        torch.bmm(x.transpose(1, 2), dz1, out=g["w1"])
+        if width == self.inputs:
+            torch.bmm(x.transpose(1, 2), dz1, out=g["w1"])
+        else:  # the missing inputs are 0: so are their weights' gradients
+            g["w1"][:, width:].zero_()
+            g["w1"][:, :width].copy_(torch.bmm(x.transpose(1, 2), dz1))
         torch.sum(dz1, dim=1, keepdim=True, out=g["b1"])
 
     def adam_step(self, lr: float, beta1: float, beta2: float, eps: float) -> None:
