@@ -93,8 +93,12 @@ class GuardSettings(Grouped):
     (null: never; off by default, see ``docs/supervision.md``)."""
 
 
-#: An MQTT broker's address: ``mqtt://host`` or ``mqtt://host:port`` (no path, no user).
-BROKER_URL = r"^mqtt://[A-Za-z0-9_.\-]+(:[0-9]{1,5})?$"
+#: An MQTT broker's address: ``mqtt://host`` or ``mqtt://host:port``, the port in 1..65535 (no
+#: path, no user).
+BROKER_URL = (
+    r"^mqtt://[A-Za-z0-9_.\-]+"
+    r"(:([1-9][0-9]{0,3}|[1-5][0-9]{4}|6[0-4][0-9]{3}|65[0-4][0-9]{2}|655[0-2][0-9]|6553[0-5]))?$"
+)
 #: An MQTT topic prefix: letters, digits and ``_ - .``, segments joined by ``/`` (no wildcards).
 TOPIC_PREFIX = r"^[A-Za-z0-9_.\-]+(/[A-Za-z0-9_.\-]+)*$"
 

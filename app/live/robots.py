@@ -15,7 +15,7 @@ from collections.abc import Callable
 
 from app.domain import RobotKind, RobotSettings
 from app.live.session import Performing
-from app.robot.mqtt import Incoming, MqttLinks, RobotUnreachable
+from app.robot.mqtt import Incoming, MqttLinks, RobotUnreachable, broker_url, parse_broker
 
 __all__ = ["RobotUnreachable", "Robots"]
 
@@ -49,6 +49,11 @@ class Robots:
         """Stop listening to the session (it ended)."""
         if settings.broker is not None and self._links is not None:
             self._mqtt().link(settings.broker).unfollow(settings.prefix, session_id)
+
+    @staticmethod
+    def on_broker(settings: RobotSettings, url: str) -> bool:
+        """Whether the session's broker is the one at ``url`` (as the links spell it)."""
+        return settings.broker is not None and broker_url(*parse_broker(settings.broker)) == url
 
     def reachable(self, settings: RobotSettings) -> bool:
         """Whether the session's robot can be sent an action now (always, without MQTT)."""

@@ -434,9 +434,9 @@ class LiveService:
                 self._finish(live, state_after=observation.state, status=out.robot_status, at=out.done_at)
             elif live.proposal is None and out is None and live.status is Status.RUNNING:
                 live.observe_latest()  # the first observation: the session's first proposal
-                first = live.make_proposal(self._now())
-                self.presence.started(live.id, first.proposal_id)
-                self._propose(live, first)
+                # Whoever coded the child is not the supervisor: the proposal is attended only if
+                # a page, a stream or a client is there for it (app.live.presence).
+                self._propose(live, live.make_proposal(self._now()))
             return observation
 
     def robot_answered(
@@ -607,7 +607,6 @@ class LiveService:
         live.finished(record, proposal, info)
         self._publish(live, "performed", (record, live.info))
         if proposal is not None and live.status is Status.RUNNING:
-            self.presence.started(live.id, proposal.proposal_id)
             self._publish(live, "proposal", proposal)
             self._schedule(live.id, proposal)
 
@@ -651,8 +650,7 @@ class LiveService:
     def _take_broker_change(self, url: str, connected: bool) -> None:
         """The broker went away (every session on it pauses) or came back (they say so)."""
         for live in self.registry.all():
-            robot = live.stored.spec.robot
-            if robot.broker != url:
+            if not self.robots.on_broker(live.stored.spec.robot, url):
                 continue
             try:
                 with self._locked(live.id, change=True, load=False, asked=False) as held:

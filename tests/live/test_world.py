@@ -14,6 +14,7 @@ import pytest
 from app.domain import InvalidSpec, NoticeKind, ObservedBy, RobotStatus, SessionSpec, Status
 from app.live.clock import FakeClock
 from app.live.errors import Conflict, InvalidRequest
+from app.live.robots import Robots
 from app.live.service import LiveService
 from app.sessions.coaching import session_scorecard
 from app.sessions.export import export_table
@@ -204,6 +205,15 @@ def test_an_observed_child_has_no_expert_to_coach_with() -> None:
         spec(robot={"kind": "mqtt"}).validate()
     with pytest.raises(InvalidSpec, match="unknown robot setting"):
         spec(robot={"kind": "operator", "speed": 2})
+    with pytest.raises(InvalidSpec, match="broker"):
+        spec(robot={"kind": "mqtt", "broker": "mqtt://localhost:65536"}).validate()  # no such port
+
+
+def test_a_sessions_broker_is_known_however_its_url_is_spelt() -> None:
+    robot = spec(robot={"kind": "mqtt", "broker": "mqtt://LocalHost"}).validate().robot
+    assert Robots.on_broker(robot, "mqtt://localhost:1883")  # the links' spelling of it
+    assert not Robots.on_broker(robot, "mqtt://localhost:1884")
+    assert not Robots.on_broker(spec(robot=OPERATOR).robot, "mqtt://localhost:1883")
 
 
 def test_an_observed_sessions_export_and_scorecard_have_no_expert(
