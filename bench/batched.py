@@ -65,7 +65,7 @@ def measure(n: int, repeats: int) -> tuple[float, float]:
     """Per-session CPU ms of one regular update: separately, batched."""
     group = learners(n)
     c = group[0].config
-    net = Ensemble(n * c.members, c.hidden)
+    net = Ensemble(n * c.members, c.hidden, group[0].net.inputs)  # as wide as the learners' (an age too)
     for i, learner in enumerate(group):  # the sessions' weights, side by side
         k = c.members
         for name, view in net.params.items():
