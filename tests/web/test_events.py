@@ -112,7 +112,10 @@ def test_reconnect_gets_the_same_proposal_and_deadline(live_server: ServerThread
 
 def test_time_outs_reach_the_stream(live_server: ServerThread) -> None:
     with SupervisorClient(live_server.url) as api:
-        sid = api.create_session(child="high", learner="random", seed=4, countdown_s=0.5)["id"]
+        # A window long enough for the stream to be open before it runs out, on a loaded machine
+        # too (with 0.5 s a late stream saw the first time-out in its snapshot, and nobody was
+        # there for the second proposal: it paused, as it should, and no step event came).
+        sid = api.create_session(child="high", learner="random", seed=4, countdown_s=2.0)["id"]
         events = stream(live_server.url, sid)
         next(events)
         kind, step = next(events)
