@@ -11,7 +11,7 @@ from __future__ import annotations
 import contextlib
 import math
 from dataclasses import dataclass
-from datetime import UTC, datetime
+from datetime import UTC, datetime, timedelta
 from typing import Any, ClassVar
 from urllib.parse import quote
 
@@ -120,18 +120,37 @@ class StudyResultsPage(View):
     columns: tuple[tuple[str, str], ...] = ROW_COLUMNS
 
 
-def set_time(text: str) -> str | None:
-    """When the form says a scale was set (an ISO 8601 time from the browser), as UTC ISO; ``None``
-    when it was not set (empty) or the time is not one."""
-    if not text or len(text) > 40:
+#: The longest a form may say a scale was set before it was sent (a day; longer is not a form's).
+LONGEST_SET_BEFORE_MS = 86_400_000
+
+
+def page_ms(text: str) -> float | None:
+    """A time on the page's own clock (``performance.now()``: milliseconds since the page loaded,
+    never turned back), or ``None`` when the field is empty or not such a time."""
+    if not text or len(text) > 20:
         return None
     try:
-        when = datetime.fromisoformat(text)
+        value = float(text)
     except ValueError:
         return None
-    if when.tzinfo is None:
-        return None
-    return when.astimezone(UTC).isoformat()
+    return value if math.isfinite(value) and value >= 0 else None
+
+
+def set_times(form: dict[str, str], received: datetime) -> dict[str, str]:
+    """When the participant set each scale, on the server's clock, as UTC ISO: the form gives the
+    page's clock when each scale was set (``set_<scale>``) and when it was sent (``sent``); a scale
+    was set that long before the server received the answer. A browser's wall clock is never read,
+    so a participant's wrong clock or time zone cannot move the times. A scale without such a time
+    (empty, not a number, after the sending, or a day before it) is left out: not set."""
+    sent = page_ms(form.get("sent", ""))
+    if sent is None:
+        return {}
+    times: dict[str, str] = {}
+    for name in TLX_SCALES:
+        at = page_ms(form.get(f"set_{name}", ""))
+        if at is not None and 0 <= sent - at <= LONGEST_SET_BEFORE_MS:
+            times[name] = (received - timedelta(milliseconds=sent - at)).isoformat()
+    return times
 
 
 def _see(url: str) -> RedirectResponse:
@@ -213,10 +232,9 @@ def start_next(study_id: str, user: UserDep, studies: StudiesDep) -> Response:
 async def answer(request: Request, study_id: str, user: UserDep, studies: StudiesDep) -> Response:
     """The NASA-TLX form: six whole numbers 0–100 (read as the API's ``QuestionnaireIn``); then
     the next step of the path."""
+    received = datetime.now(UTC)
     form = await form_fields(request)
-    set_at = {
-        name: when for name in TLX_SCALES if (when := set_time(form.get(f"set_{name}", ""))) is not None
-    }
+    set_at = set_times(form, received)
     unset = [QUESTIONS[name][0] for name in TLX_SCALES if name not in set_at]
     if unset:
         problem = quote(

@@ -5,6 +5,7 @@ closing the tab mid-session comes back to the same session."""
 from __future__ import annotations
 
 import re
+from datetime import UTC, datetime
 
 import httpx
 import pytest
@@ -27,6 +28,15 @@ STUDY = {
     ],
 }
 ANSWERS = ({"mental": "30", "effort": "60"}, {"mental": "70", "frustration": "15"})
+#: A participant's computer whose clock is a year behind: the times the study keeps are the server's.
+YEAR_BEHIND = """(() => {
+  const Real = Date, off = -365 * 86400000;
+  class Behind extends Real {
+    constructor(...a) { if (a.length) super(...a); else super(Real.now() + off); }
+    static now() { return Real.now() + off; }
+  }
+  window.Date = Behind;
+})();"""
 
 
 def press_until_decided(page: Page, key: str, step: int, tries: int = 3) -> None:
@@ -82,7 +92,9 @@ def test_a_participant_goes_through_the_study_by_link(
     assert (first["code"], first["order"]) == ("P01", ["sparc", "wizard"])
     assert (second["code"], second["order"]) == ("P02", ["wizard", "sparc"])
 
+    began = datetime.now(UTC)
     ctx = browser.new_context()
+    ctx.add_init_script(YEAR_BEHIND)
     page = ctx.new_page()
     page.set_default_timeout(15_000)
     page.goto(second["link"])
@@ -134,4 +146,11 @@ def test_a_participant_goes_through_the_study_by_link(
     assert rows[0]["intervention_ratio"] == 1.0 and rows[1]["interventions"] == 0  # every proposal accepted
     assert (rows[0]["tlx_mental"], rows[0]["tlx_effort"], rows[0]["tlx_physical"]) == (30, 60, 50)
     assert (rows[1]["tlx_mental"], rows[1]["tlx_frustration"]) == (70, 15)
+    # When each scale was set, on the server's clock (the browser's is a year behind), in the order
+    # the participant set them: the ones they chose first, then the ones the form asked for.
+    ended = datetime.now(UTC)
+    for row, answers in zip(rows, ANSWERS, strict=True):
+        when = {k: datetime.fromisoformat(v) for k, v in row["tlx_set_at"].items()}
+        assert len(when) == 6 and all(began <= t <= ended for t in when.values()), when
+        assert max(when[k] for k in answers) <= min(t for k, t in when.items() if k not in answers)
     assert reused.status_code == 404  # the link worked once

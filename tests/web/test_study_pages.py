@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from datetime import UTC, datetime, timedelta
 from urllib.parse import unquote, urlparse
 
 from app.config import Settings
@@ -75,20 +76,33 @@ def test_the_tlx_form_refuses_scales_the_participant_did_not_set(
     r = client.post(url, data=form, headers=who, follow_redirects=False)
     problem = unquote(r.headers["location"])
     assert r.status_code == 303 and "Mental demand, Physical demand" in problem and "are not set" in problem
-    times = {f"set_{k}": f"2026-12-25T03:0{i}:00+00:00" for i, k in enumerate(TLX)}
+    # The page's own clock (ms since it loaded): mental set at 1 s, physical at 2 s, …, sent at 10 s.
+    times = {"sent": "10000", **{f"set_{k}": str(1000 * (i + 1)) for i, k in enumerate(TLX)}}
     partly = {**form, **times, "set_effort": ""}
     r = client.post(url, data=partly, headers=who, follow_redirects=False)
     assert "Set every scale yourself: Effort is not set yet" in unquote(r.headers["location"])
     assert client.get(f"/api/studies/{sid}/participants/P01", headers=who).json()["stage"] == "questionnaire"
-    r = client.post(
-        url, data={**form, **times, "set_effort": "yesterday"}, headers=who, follow_redirects=False
-    )
-    assert "Effort is not set yet" in unquote(r.headers["location"])
+    for effort in ("yesterday", "2026-12-25T03:00:00+00:00", "-5", "10001", "nan", "inf"):
+        # not a time on the page's clock, or one after the form was sent: not set
+        r = client.post(
+            url, data={**form, **times, "set_effort": effort}, headers=who, follow_redirects=False
+        )
+        assert "Effort is not set yet" in unquote(r.headers["location"]), effort
+    without_sent = {**form, **times, "sent": ""}
+    r = client.post(url, data=without_sent, headers=who, follow_redirects=False)
+    assert "Mental demand, Physical demand, Temporal demand" in unquote(r.headers["location"])
+    assert client.get(f"/api/studies/{sid}/participants/P01", headers=who).json()["stage"] == "questionnaire"
+    before = datetime.now(UTC)
     r = client.post(url, data={**form, **times}, headers=who, follow_redirects=False)
+    after = datetime.now(UTC)
     assert r.headers["location"] == f"/studies/{sid}/participate"
     (row,) = client.get(f"/api/studies/{sid}/results", headers=researcher).json()["rows"]
-    assert row["tlx_mental"] == 50 and row["tlx_set_at"]["mental"] == "2026-12-25T03:00:00+00:00"
-    assert set(row["tlx_set_at"]) == set(TLX)
+    assert row["tlx_mental"] == 50 and set(row["tlx_set_at"]) == set(TLX)
+    # On the server's clock: each scale so long before the server received the answer.
+    for i, k in enumerate(TLX):
+        when = datetime.fromisoformat(row["tlx_set_at"][k])
+        ago = timedelta(milliseconds=10000 - 1000 * (i + 1))
+        assert before - ago <= when <= after - ago, (k, when)
 
 
 def test_a_study_session_cannot_be_ended_early_from_its_page(client: TestClient, settings: Settings) -> None:
