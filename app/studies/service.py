@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import contextlib
 import threading
-from collections.abc import Callable
+from collections.abc import Callable, Iterable
 from dataclasses import dataclass
 from datetime import datetime, timedelta
 from typing import Any
@@ -300,6 +300,12 @@ class StudyService:
         if design.debrief and self.progress(tie.study_id, tie.code).stage == "finished":
             return None
         return "a study session's review stays closed to its participant"
+
+    def blind_to(self, username: str, session_ids: Iterable[str]) -> set[str]:
+        """Which of these sessions the person reads under the blind (:meth:`blind`)."""
+        if not self.store.studies.participations(username):
+            return set()  # never a participant: the one read
+        return {s for s in session_ids if self.blind(username, s) is not None}
 
     def participant_of(self, username: str) -> Participant | None:
         """The newest participation of a person (the participant's page finds their study so)."""

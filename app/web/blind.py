@@ -1,4 +1,5 @@
-"""The study's blind at the web's edge: the expert's pages closed to a participant (403).
+"""The study's blind at the web's edge: the expert's pages closed to a participant (403), and
+the JSON a participant may read told without what would give the condition away.
 
 A participant who takes part in a study sees no expert, coach, scorecard, replay, policy map or
 progress, cannot start a session of their own, and cannot read a session's step log or export
@@ -6,16 +7,21 @@ progress, cannot start a session of their own, and cannot read a session's step 
 ``dependencies=[SIGHTED]``; the routers that are nothing else are included with it
 (``app/main.py``). Who is blind, and for how long, is the study service's rule
 (``StudyService.blind``, ``docs/studies.md``); ``tests/web/test_study_blind.py`` walks the list.
+
+The routes a participant needs — a session, its proposal, a decision, the JSON event stream, the
+study's ``next`` and their own progress — answer them as the page would show it: each route takes
+:data:`BlindDep` and sends the body's ``blinded()`` view when it is true (no learner, condition or
+child's thresholds; nothing of a Wizard-of-Oz session's hidden learner: ``app/web/schemas.py``).
 """
 
 from __future__ import annotations
 
-from typing import Any
+from typing import Annotated, Any
 
 from fastapi import Depends, Request
 from fastapi.concurrency import run_in_threadpool
 
-from app.web.auth import Forbidden, page_user
+from app.web.auth import Forbidden, UserDep, page_user
 from app.web.deps import StudiesDep
 
 
@@ -34,3 +40,15 @@ async def sighted(request: Request, studies: StudiesDep) -> None:
 
 SIGHTED: Any = Depends(sighted)
 """A route's ``dependencies=[SIGHTED]``: closed to a participant under the blind."""
+
+
+async def kept_blind(request: Request, user: UserDep, studies: StudiesDep) -> bool:
+    """Whether the person reads the path's session (or, without one, any) as a study's
+    participant under the blind."""
+    session_id = request.path_params.get("session_id")
+    where = None if session_id is None else str(session_id)
+    return await run_in_threadpool(studies.blind, user.user.username, where) is not None
+
+
+BlindDep = Annotated[bool, Depends(kept_blind)]
+"""A route's parameter: true when its answer must be the ``blinded()`` view."""

@@ -34,6 +34,7 @@ from app.live.service import LiveService
 from app.live.snapshot import Snapshot
 from app.store import SessionInfo
 from app.web.auth import UserDep, allow, api_user, page_user
+from app.web.blind import BlindDep
 from app.web.deps import BrokerDep, LiveDep, TemplatesDep
 from app.web.fragments import LivePage, changes
 from app.web.schemas import (
@@ -98,31 +99,36 @@ def end_streams(app: object) -> None:
 # == JSON, for scripts =============================================================================
 
 
-def encode(event: Event) -> ServerSentEvent:
-    """One live event as SSE (JSON data, the kind as the event name, ``seq`` as the id).
+def encode(event: Event, blind: bool = False) -> ServerSentEvent:
+    """One live event as SSE (JSON data, the kind as the event name, ``seq`` as the id); ``blind``:
+    as a study's participant reads it (``app/web/blind.py``).
 
-    Serialised once per event, however many streams follow the session (pydantic's
+    Serialised once per event and view, however many streams follow the session (pydantic's
     ``model_dump_json``, not FastAPI's generic encoder, which costs ten times more on the loop).
     """
-    cached = event.encoded.get("sse")
+    key = "sse-blind" if blind else "sse"
+    cached = event.encoded.get(key)
     if cached is not None:
         return cached
     body: BaseModel
     if event.kind in ("step", "exclusion", "performed"):
         record, info = event.data
-        body = StepEventOut(
-            seq=event.seq, step=StepOut.model_validate(record), session=SessionOut.model_validate(info)
-        )
+        step, session = StepOut.model_validate(record), SessionOut.model_validate(info)
+        if blind:
+            step, session = step.blinded(), session.blinded()
+        body = StepEventOut(seq=event.seq, step=step, session=session)
     elif event.kind == "proposal":
-        body = ProposalEventOut(seq=event.seq, proposal=ProposalOut.model_validate(event.data))
+        proposal = ProposalOut.model_validate(event.data)
+        body = ProposalEventOut(seq=event.seq, proposal=proposal.blinded() if blind else proposal)
     elif event.kind == "performing":
         body = PerformingEventOut(seq=event.seq, performing=PerformingOut.model_validate(event.data))
     elif event.kind == "observation":
         body = ObservationEventOut(seq=event.seq, observation=ObservationOut.model_validate(event.data))
     else:
-        body = StatusEventOut(seq=event.seq, session=SessionOut.model_validate(event.data))
+        session = SessionOut.model_validate(event.data)
+        body = StatusEventOut(seq=event.seq, session=session.blinded() if blind else session)
     sse = ServerSentEvent(event=event.kind, raw_data=body.model_dump_json(), id=str(event.seq))
-    event.encoded["sse"] = sse
+    event.encoded[key] = sse
     return sse
 
 
@@ -135,6 +141,17 @@ def json_snapshot(snap: Snapshot, _env: Environment | None = None) -> list[Serve
 def json_events(event: Event, _env: Environment | None = None) -> list[ServerSentEvent]:
     """A live event for a script's stream."""
     return [encode(event)]
+
+
+def blind_snapshot(snap: Snapshot, _env: Environment | None = None) -> list[ServerSentEvent]:
+    """The first event of a study participant's stream, under the blind."""
+    body = SnapshotOut.model_validate(snap).blinded().model_dump_json()
+    return [ServerSentEvent(event="snapshot", raw_data=body, id=str(snap.seq), retry=RETRY_MS)]
+
+
+def blind_events(event: Event, _env: Environment | None = None) -> list[ServerSentEvent]:
+    """A live event for a study participant's stream, under the blind."""
+    return [encode(event, blind=True)]
 
 
 # == HTML fragments, for the live page =============================================================
@@ -208,13 +225,16 @@ async def follow_events(
     session_id: str,
     sub: Annotated[Subscription, Depends(subscription)],
     live: LiveDep,
+    blind: BlindDep,
 ) -> AsyncIterator[ServerSentEvent]:
-    """``text/event-stream``: ``snapshot`` first, then ``step``, ``proposal`` and ``status``.
+    """``text/event-stream``: ``snapshot`` first, then ``step``, ``proposal`` and ``status``
+    (a study's participant reads them under the blind: ``docs/studies.md``).
 
     While it is open, a client is there for the session: its countdowns run (``docs/supervision.md``)."""
+    first, each = (blind_snapshot, blind_events) if blind else (json_snapshot, json_events)
     live.presence.follower_opened(session_id)
     try:
-        async for event in stream(live, sub, session_id):
+        async for event in stream(live, sub, session_id, first=first, each=each):
             yield event
     finally:
         live.presence.follower_closed(session_id)

@@ -11,7 +11,7 @@ from __future__ import annotations
 
 from dataclasses import MISSING, fields
 from datetime import UTC, datetime
-from typing import TYPE_CHECKING, Annotated, Any, Literal, get_type_hints
+from typing import TYPE_CHECKING, Annotated, Any, ClassVar, Literal, Self, get_type_hints
 
 from fastapi import Query
 from pydantic import (
@@ -251,14 +251,29 @@ class WarningOut(Out):
     distance: float = Field(description="in the learner's standardised input space")
 
 
+#: What a study's participant is not told about a session while the study keeps its blind
+#: (``docs/studies.md``): which learner proposes and how it started, the session's condition, and
+#: how the child changes — with the child's thresholds (:class:`SessionFacts`' ``child``), the
+#: expert's answer key. In their view each of these is null.
+BLINDED = ("learner", "pretrained", "condition", "change_at", "change_to", "drift", "drift_steps")
+BLIND_NOTE = "Null: kept from a study's participant while the study keeps its blind."
+HIDDEN_NOTE = (
+    "Null in a Wizard-of-Oz session as its study participant sees it: the learner that watches "
+    "is hidden from them (nothing is proposed)."
+)
+
+
 class SessionFacts(Out):
     """A session's status and counters (with its settings: :data:`SessionOut`)."""
+
+    #: What :meth:`blinded` empties: :data:`BLINDED` and the child.
+    kept_from_participants: ClassVar[tuple[str, ...]] = (*BLINDED, "child")
 
     id: str
     name: str
     status: Status
     step: int = Field(validation_alias="step_count", description="steps executed")
-    child: ChildOut = Field(validation_alias="spec")
+    child: ChildOut | None = Field(validation_alias="spec", description=BLIND_NOTE)
     interventions: int
     intervention_rate: float
     created_at: UTCTime
@@ -267,6 +282,10 @@ class SessionFacts(Out):
     owner: str | None = Field(default=None, description="who created the session (null: a batch run)")
     observers: list[str] = Field(default=[], description="who the session was given to, to code its child")
     attention: AttentionOut | None = Field(description="null unless the session is live")
+
+    def blinded(self) -> Self:
+        """The session as a study's participant sees it while the study keeps its blind."""
+        return self.model_copy(update=dict.fromkeys(self.kept_from_participants))
 
 
 # The request's and the session's fields are made from SessionSpec's when this module is loaded;
@@ -287,7 +306,14 @@ else:
         __base__=SessionFacts,
         __module__=__name__,
         __doc__="A session: its settings, status and counters.",
-        **{name: setting(name, validation_alias=AliasPath("spec", name)) for name in SETTINGS},
+        **{
+            name: setting(name, validation_alias=AliasPath("spec", name))
+            if name not in BLINDED
+            else setting(
+                name, kind=_HINTS[name] | None, note=BLIND_NOTE, validation_alias=AliasPath("spec", name)
+            )
+            for name in SETTINGS
+        },
     )
 
 
@@ -298,8 +324,8 @@ class ProposalOut(Out):
     step: int
     state: State
     action: ActionName | None = Field(description="null in a wizard session: nothing is proposed")
-    scores: PerAction
-    confidence: float
+    scores: PerAction | None = Field(description=f"the learner's scores. {HIDDEN_NOTE}")
+    confidence: float | None = Field(description=f"the learner's confidence. {HIDDEN_NOTE}")
     deadline: UTCTime | None
     proposed_at: UTCTime
     shown_at: UTCTime | None = Field(
@@ -315,6 +341,12 @@ class ProposalOut(Out):
     )
     warnings: list[WarningOut]
 
+    def blinded(self) -> Self:
+        """The proposal as a study's participant sees it: nothing of a hidden learner."""
+        if self.action is not None:
+            return self
+        return self.model_copy(update={"scores": None, "confidence": None})
+
 
 class StepOut(Out):
     """One executed step, with the cumulative counts the charts draw."""
@@ -322,9 +354,9 @@ class StepOut(Out):
     step: int
     proposal_id: str | None = Field(description="null for steps stored by batch runs")
     state: State
-    proposed_action: ActionName
-    scores: PerAction
-    confidence: float
+    proposed_action: ActionName | None = Field(description=f"what the learner proposed. {HIDDEN_NOTE}")
+    scores: PerAction | None = Field(description=f"the learner's scores. {HIDDEN_NOTE}")
+    confidence: float | None = Field(description=f"the learner's confidence. {HIDDEN_NOTE}")
     decision: DecisionKind
     executed_action: ActionName
     intervened: bool
@@ -333,7 +365,9 @@ class StepOut(Out):
     decided_by: str | None = Field(default=None, description="who decided; null: a time-out or a batch run")
     response_time_ms: float | None
     interventions: int = Field(description="interventions of the session up to and including this step")
-    proposed_counts: CountPerAction = Field(description="proposals per action up to and including this step")
+    proposed_counts: CountPerAction | None = Field(
+        description=f"proposals per action up to and including this step. {HIDDEN_NOTE}"
+    )
     window_s: float | None = Field(description="the window the proposal was given; null: none")
     requires_confirmation: bool
     excluded: bool = Field(description="the supervisor took back what the learner learnt from it")
@@ -364,6 +398,14 @@ class StepOut(Out):
     )
     robot_done_at: UTCTime | None = Field(default=None, description="when the robot's answer came")
 
+    def blinded(self) -> Self:
+        """The step as a study's participant sees it: a Wizard-of-Oz step (``chosen``, nothing was
+        proposed) says nothing of the learner that watched."""
+        if self.decision is not DecisionKind.CHOSEN:
+            return self
+        hidden = ("proposed_action", "scores", "confidence", "proposed_counts")
+        return self.model_copy(update=dict.fromkeys(hidden))
+
 
 class DecisionOut(StepOut):
     """The outcome of a decision and the next proposal."""
@@ -379,6 +421,11 @@ class DecisionOut(StepOut):
         return cls.model_construct(
             step.model_fields_set | {"next_proposal"}, **dict(step), next_proposal=proposal
         )
+
+    def blinded(self) -> Self:
+        """The step and the next proposal as a study's participant sees them."""
+        step, nxt = super().blinded(), self.next_proposal
+        return step if nxt is None else step.model_copy(update={"next_proposal": nxt.blinded()})
 
 
 class ExclusionOut(StepOut):
@@ -408,6 +455,16 @@ class SnapshotOut(Out):
     session: SessionOut
     proposal: ProposalOut | None
     history: list[StepOut]
+
+    def blinded(self) -> Self:
+        """The snapshot as a study's participant sees it while the study keeps its blind."""
+        return self.model_copy(
+            update={
+                "session": self.session.blinded(),
+                "proposal": None if self.proposal is None else self.proposal.blinded(),
+                "history": [step.blinded() for step in self.history],
+            }
+        )
 
 
 class StepEventOut(BaseModel):

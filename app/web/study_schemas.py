@@ -8,7 +8,7 @@ sentence is the 422's detail).
 from __future__ import annotations
 
 from datetime import datetime
-from typing import TYPE_CHECKING, Annotated, Any, Literal
+from typing import TYPE_CHECKING, Annotated, Any, ClassVar, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, Strict, create_model
 
@@ -22,7 +22,7 @@ from app.studies.design import (
     POLICY_SETTINGS,
     STUDY_LEARNERS,
 )
-from app.web.schemas import Child, SessionOut, setting
+from app.web.schemas import BLIND_NOTE, Child, SessionOut, setting
 
 
 def _whole(low: int, high: int, description: str, default: Any = ...) -> Any:
@@ -136,9 +136,13 @@ class EnrolmentOut(BaseModel):
 class StudySessionOut(SessionOut):
     """A study session: the session, and where it is in the study."""
 
+    kept_from_participants: ClassVar[tuple[str, ...]] = (
+        *SessionOut.kept_from_participants,
+        "study_condition",
+    )
     study_id: str
     participant: str
-    study_condition: str
+    study_condition: str | None = Field(description=f"the condition's name. {BLIND_NOTE}")
     position: int = Field(description="0: the practice; 1, 2, …: the participant's conditions in order")
     steps_total: int = Field(description="the session ends itself after this many steps")
 
@@ -150,7 +154,10 @@ class ParticipantProgressOut(BaseModel):
     stage: str = Field(description="start, session, questionnaire, finished or withdrawn")
     position: int
     total: int
-    condition: str | None
+    condition: str | None = Field(
+        description="the condition of the session that runs or comes next; null at the start of the "
+        "practice and at the end, and for the participant themselves while the study keeps its blind"
+    )
     session_id: str | None
 
 

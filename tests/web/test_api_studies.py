@@ -68,7 +68,10 @@ def test_scripted_participants_run_the_whole_study(
             assert r.status_code == 201, r.text
             session = r.json()
             assert (session["study_id"], session["participant"]) == (sid, code)
-            assert (session["study_condition"], session["position"]) == (condition, position)
+            assert (session["study_condition"], session["position"]) == (None, position)  # the blind
+            board = client.get(f"/api/studies/{sid}/participants", headers=researcher).json()
+            (mine,) = (row for row in board if row["participant"] == code)
+            assert (mine["condition"], mine["session_id"]) == (condition, session["id"])
             assert session["coach"] is False  # coach mode is off in a study, even for a trainee
             again = client.post(f"/api/studies/{sid}/participants/{code}/next", headers=who)
             assert again.status_code == 200 and again.json()["id"] == session["id"]
@@ -185,15 +188,18 @@ def test_the_practice_comes_first_and_asks_no_questionnaire(
     who = bearer(add_user(settings, "erin", "trainee"))
     client.post(f"/api/studies/{sid}/participants", json={"username": "erin"}, headers=researcher)
     practice = client.post(f"/api/studies/{sid}/participants/P01/next", headers=who).json()
-    assert (practice["position"], practice["study_condition"], practice["steps_total"]) == (0, "practice", 2)
-    assert practice["learner"] == "sparc"  # P01's first condition's settings
+    assert (practice["position"], practice["study_condition"], practice["steps_total"]) == (0, None, 2)
+    learner = client.get(f"/api/sessions/{practice['id']}", headers=researcher).json()["learner"]
+    assert practice["learner"] is None and learner == "sparc"  # P01's first condition's settings
     run_session(client, who, practice)
     r = client.post(f"/api/sessions/{practice['id']}/questionnaire", json=TLX, headers=who)
     assert r.status_code == 404 and "the practice has no questionnaire" in r.text
     where = client.get(f"/api/studies/{sid}/participants/P01", headers=who).json()
-    assert (where["stage"], where["position"], where["condition"]) == ("start", 1, "sparc")
+    assert (where["stage"], where["position"], where["condition"]) == ("start", 1, None)  # the blind
+    told = client.get(f"/api/studies/{sid}/participants/P01", headers=researcher).json()
+    assert (told["stage"], told["position"], told["condition"]) == ("start", 1, "sparc")
     first = client.post(f"/api/studies/{sid}/participants/P01/next", headers=who).json()
-    assert (first["position"], first["study_condition"]) == (1, "sparc")
+    assert (first["position"], first["study_condition"]) == (1, None)
     assert client.get(f"/api/studies/{sid}/results", headers=researcher).json()["rows"] == []  # nothing ended
 
 

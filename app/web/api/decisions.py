@@ -17,6 +17,7 @@ from app.live.service import LiveService
 from app.live.session import Outcome
 from app.web.api.routing import SUPERVISE, json_response, resource_router
 from app.web.auth import UserDep
+from app.web.blind import BlindDep
 from app.web.deps import LiveDep
 from app.web.schemas import DecisionIn, DecisionOut, ProposalOut
 
@@ -24,15 +25,18 @@ router = resource_router("decisions")
 
 
 @router.get("/sessions/{session_id}/proposal", response_model=ProposalOut, dependencies=SUPERVISE)
-def get_proposal(session_id: str, live: LiveDep) -> Response:
+def get_proposal(session_id: str, live: LiveDep, blind: BlindDep) -> Response:
     """The pending proposal and its deadline; 409 when the session is paused or ended."""
     proposal = live.proposal(session_id)
     live.presence.fetched(session_id, proposal.proposal_id)  # a client is there for it
-    return json_response(ProposalOut.model_validate(proposal))
+    out = ProposalOut.model_validate(proposal)
+    return json_response(out.blinded() if blind else out)
 
 
 @router.post("/sessions/{session_id}/decisions", response_model=DecisionOut, dependencies=SUPERVISE)
-async def decide(session_id: str, body: DecisionIn, user: UserDep, live: LiveDep) -> Response:
+async def decide(
+    session_id: str, body: DecisionIn, user: UserDep, live: LiveDep, blind: BlindDep
+) -> Response:
     """Accept (``action`` null or the proposed one) or override the pending proposal."""
     outcome = await run_decision(
         live,
@@ -45,7 +49,8 @@ async def decide(session_id: str, body: DecisionIn, user: UserDep, live: LiveDep
     )
     if outcome.next_proposal is not None:  # the answer hands the client the next proposal
         live.presence.fetched(session_id, outcome.next_proposal.proposal_id)
-    return json_response(DecisionOut.of(outcome))
+    out = DecisionOut.of(outcome)
+    return json_response(out.blinded() if blind else out)
 
 
 async def run_decision(

@@ -16,7 +16,7 @@ from app.domain import Permission
 from app.store import SessionInfo
 from app.web.api.routing import SUPERVISE, json_response, resource_router
 from app.web.auth import UserDep
-from app.web.blind import SIGHTED
+from app.web.blind import SIGHTED, BlindDep
 from app.web.coaching_views import coach_default
 from app.web.deps import LiveDep, SettingsDep, StudiesDep
 from app.web.schemas import SessionCreate, SessionOut
@@ -27,9 +27,10 @@ PAGE_MAX = 500
 router = resource_router("sessions")
 
 
-def session_response(info: SessionInfo, status_code: int = 200) -> Response:
-    """A session as the API shows it."""
-    return json_response(SessionOut.model_validate(info), status_code)
+def session_response(info: SessionInfo, status_code: int = 200, *, blind: bool = False) -> Response:
+    """A session as the API shows it (``blind``: as a study's participant reads it)."""
+    out = SessionOut.model_validate(info)
+    return json_response(out.blinded() if blind else out, status_code)
 
 
 @router.post(
@@ -50,13 +51,16 @@ def list_sessions(
     request: Request,
     user: UserDep,
     live: LiveDep,
+    studies: StudiesDep,
     limit: Annotated[int, Query(ge=1, le=PAGE_MAX, description="sessions per page")] = 100,
     offset: Annotated[int, Query(ge=0, le=10**9, description="sessions to skip")] = 0,
 ) -> Response:
     """Your sessions (a researcher's: everyone's), oldest first, a page at a time (``Link: rel=next``)."""
     owner = None if user.may(Permission.READ_ALL) else user.user.username
     page = live.list_sessions(owner=owner, limit=limit, offset=offset)
-    body = [SessionOut.model_validate(info).model_dump(mode="json") for info in page]
+    kept = studies.blind_to(user.user.username, (info.id for info in page))
+    shown = (SessionOut.model_validate(info) for info in page)
+    body = [(out.blinded() if out.id in kept else out).model_dump(mode="json") for out in shown]
     headers = {}
     if len(page) == limit:
         headers["Link"] = f'<{request.url.path}?limit={limit}&offset={offset + limit}>; rel="next"'
@@ -64,25 +68,25 @@ def list_sessions(
 
 
 @router.get("/sessions/{session_id}", response_model=SessionOut, dependencies=SUPERVISE)
-def get_session(session_id: str, live: LiveDep) -> Response:
+def get_session(session_id: str, live: LiveDep, blind: BlindDep) -> Response:
     """One session."""
-    return session_response(live.get(session_id))
+    return session_response(live.get(session_id), blind=blind)
 
 
 @router.post("/sessions/{session_id}/pause", response_model=SessionOut, dependencies=SUPERVISE)
-def pause_session(session_id: str, live: LiveDep) -> Response:
+def pause_session(session_id: str, live: LiveDep, blind: BlindDep) -> Response:
     """Stop the countdown; the proposal waits."""
-    return session_response(live.pause(session_id))
+    return session_response(live.pause(session_id), blind=blind)
 
 
 @router.post("/sessions/{session_id}/resume", response_model=SessionOut, dependencies=SUPERVISE)
-def resume_session(session_id: str, live: LiveDep) -> Response:
+def resume_session(session_id: str, live: LiveDep, blind: BlindDep) -> Response:
     """Restart the countdown with a fresh deadline."""
-    return session_response(live.resume(session_id))
+    return session_response(live.resume(session_id), blind=blind)
 
 
 @router.post("/sessions/{session_id}/end", response_model=SessionOut, dependencies=SUPERVISE)
-def end_session(session_id: str, live: LiveDep, studies: StudiesDep) -> Response:
+def end_session(session_id: str, live: LiveDep, studies: StudiesDep, blind: BlindDep) -> Response:
     """End the session for good (409 for a study session before its steps: it ends itself)."""
     studies.may_end(session_id)
-    return session_response(live.end(session_id))
+    return session_response(live.end(session_id), blind=blind)

@@ -26,6 +26,7 @@ from app.studies.results import datapackage, results_bytes, study_results
 from app.studies.service import BoardRow, NotAStudySession, Progress, StudyFinished, StudyService
 from app.web.api.routing import SUPERVISE, json_response, resource_router
 from app.web.auth import Principal, UserDep, allow
+from app.web.blind import BlindDep
 from app.web.deps import StudiesDep
 from app.web.study_schemas import (
     EnrolIn,
@@ -204,12 +205,16 @@ def withdraw_participant(study_id: str, code: str, studies: StudiesDep) -> Respo
 @router.get(
     "/studies/{study_id}/participants/{code}", response_model=ParticipantProgressOut, dependencies=SUPERVISE
 )
-def get_participant_progress(study_id: str, code: str, user: UserDep, studies: StudiesDep) -> Response:
-    """Where the participant is: start, session, questionnaire or finished."""
+def get_participant_progress(
+    study_id: str, code: str, user: UserDep, studies: StudiesDep, blind: BlindDep
+) -> Response:
+    """Where the participant is: start, session, questionnaire or finished (the condition's name
+    is null for the participant while the study keeps its blind)."""
     with study_errors():
         now = studies.progress(study_id, code)
     _own(user, now.participant)
-    return json_response(progress_out(now))
+    out = progress_out(now)
+    return json_response(out.model_copy(update={"condition": None}) if blind else out)
 
 
 @router.post(
@@ -221,11 +226,15 @@ def get_participant_progress(study_id: str, code: str, user: UserDep, studies: S
 )
 def start_next_session(study_id: str, code: str, user: UserDep, studies: StudiesDep) -> Response:
     """The participant's next session (201); the running one again (200); 409 while a
-    questionnaire is owed; 410 when every condition is done."""
+    questionnaire is owed; 410 when every condition is done. The participant reads it under the
+    blind (no learner, condition or child); a researcher starting it for them reads it all."""
     with study_errors():
         _own(user, studies.store.studies.participant(study_id, code))
         info, tie, created = studies.next_session(study_id, code)
-    return json_response(session_out(info, tie), 201 if created else 200)
+    out = session_out(info, tie)
+    if studies.blind(user.user.username, info.id) is not None:
+        out = out.blinded()
+    return json_response(out, 201 if created else 200)
 
 
 @router.post(

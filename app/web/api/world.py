@@ -18,6 +18,7 @@ from app.domain import ObservedBy, Permission
 from app.live.service import LiveService
 from app.web.api.routing import SUPERVISE, json_response, resource_router
 from app.web.auth import UserDep, allow, for_observers
+from app.web.blind import BlindDep
 from app.web.deps import LiveDep
 from app.web.schemas import SessionOut
 from app.web.world_schemas import (
@@ -89,14 +90,16 @@ async def answer_action(session_id: str, body: RobotAnswerIn, live: LiveDep) -> 
 
 @router.post("/sessions/{session_id}/stop", response_model=SessionOut, dependencies=OBSERVE)
 @for_observers
-async def emergency_stop(session_id: str, user: UserDep, live: LiveDep) -> Response:
+async def emergency_stop(session_id: str, user: UserDep, live: LiveDep, blind: BlindDep) -> Response:
     """The emergency stop: the robot is told to stop, the session pauses and every page says so."""
     info = await on_worker(live, live.emergency_stop, session_id, by=user.user.username)
-    return json_response(SessionOut.model_validate(info))
+    out = SessionOut.model_validate(info)
+    return json_response(out.blinded() if blind else out)
 
 
 @router.put("/sessions/{session_id}/observers", response_model=SessionOut, dependencies=SUPERVISE)
-def give_to_observers(session_id: str, body: ObserversIn, live: LiveDep) -> SessionOut:
+def give_to_observers(session_id: str, body: ObserversIn, live: LiveDep, blind: BlindDep) -> SessionOut:
     """Give the session to these people to code its child (replaces the list); 422 names one who
     is not a person here."""
-    return SessionOut.model_validate(live.give_to_observers(session_id, body.observers))
+    out = SessionOut.model_validate(live.give_to_observers(session_id, body.observers))
+    return out.blinded() if blind else out
