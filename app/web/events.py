@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import secrets
 from collections.abc import AsyncIterator, Callable, Iterable
+from dataclasses import dataclass
 from typing import Annotated
 
 from fastapi import APIRouter, Depends, Query, Request
@@ -167,19 +168,45 @@ def as_events(parts: Iterable[Fragment], env: Environment | None, seq: int) -> l
     return [ServerSentEvent(event=p.event, raw_data=p.render(env).strip(), id=str(seq)) for p in parts]
 
 
-def page_snapshot(snap: Snapshot, env: Environment | None) -> list[ServerSentEvent]:
-    """The first events of a page's stream: every part of the page, and the charts' history."""
-    events = as_events(LivePage.of(snap).fragments(), env, snap.seq)
-    events[0].retry = RETRY_MS
-    return events
+@dataclass(frozen=True, slots=True)
+class FragmentStream:
+    """A page's stream of HTML fragments: the page's parts from scratch first (``whole``), then the
+    parts each live event changes (``changed``), rendered once per event for every page of the
+    kind that follows it (kept in the event under ``key``)."""
+
+    whole: Callable[[Snapshot], Iterable[Fragment]]
+    changed: Callable[[Event], Iterable[Fragment]]
+    key: str
+
+    def snapshot(self, snap: Snapshot, env: Environment | None) -> list[ServerSentEvent]:
+        """The first events of the stream: every part of the page."""
+        events = as_events(self.whole(snap), env, snap.seq)
+        events[0].retry = RETRY_MS
+        return events
+
+    def events(self, event: Event, env: Environment | None) -> list[ServerSentEvent]:
+        """A live event as the fragments it changes, rendered once for every such page."""
+        cached = event.encoded.get(self.key)
+        if cached is None:
+            cached = event.encoded[self.key] = as_events(self.changed(event), env, event.seq)
+        return list(cached)
+
+    def follow(
+        self, request: Request, live: LiveService, sub: Subscription, session_id: str, env: Environment
+    ) -> AsyncIterator[ServerSentEvent]:
+        """The stream itself (:func:`stream`): it says ``stopping`` last when the server goes."""
+        state = request.app.state
+
+        def goodbye() -> list[ServerSentEvent]:
+            return [STOPPING] if getattr(state, "streams_ending", False) else []
+
+        return stream(live, sub, session_id, first=self.snapshot, each=self.events, last=goodbye, env=env)
 
 
-def page_events(event: Event, env: Environment | None) -> list[ServerSentEvent]:
-    """A live event as the fragments it changes, rendered once for every page that follows it."""
-    cached = event.encoded.get("page")
-    if cached is None:
-        cached = event.encoded["page"] = as_events(changes(event), env, event.seq)
-    return list(cached)
+#: The live page's stream (its parts: :class:`~app.web.fragments.LivePage`).
+LIVE_PAGE = FragmentStream(whole=lambda snap: LivePage.of(snap).fragments(), changed=changes, key="page")
+page_snapshot = LIVE_PAGE.snapshot
+page_events = LIVE_PAGE.events
 
 
 # == the streams ===================================================================================
@@ -253,17 +280,10 @@ async def page_stream(
 
     ``view`` names the page (one per page load, :class:`~app.web.fragments.LivePage`): while the
     stream is open the page is open, and it says when it is hidden (``docs/supervision.md``)."""
-    state = request.app.state
     view = view or secrets.token_hex(8)  # a stream that did not name its page is a page of its own
-
-    def goodbye() -> list[ServerSentEvent]:
-        return [STOPPING] if getattr(state, "streams_ending", False) else []
-
     live.presence.page_opened(session_id, view)
     try:
-        async for event in stream(
-            live, sub, session_id, first=page_snapshot, each=page_events, last=goodbye, env=templates.env
-        ):
+        async for event in LIVE_PAGE.follow(request, live, sub, session_id, templates.env):
             yield event
     finally:
         live.presence.page_closed(session_id, view)

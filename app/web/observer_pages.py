@@ -21,18 +21,17 @@ from fastapi import APIRouter, Depends, Form, Request, status
 from fastapi.responses import HTMLResponse, RedirectResponse, Response
 from fastapi.sse import EventSourceResponse, ServerSentEvent
 from fastapi.templating import Jinja2Templates
-from jinja2 import Environment
 from markupsafe import escape
 
 from app.domain import STATE_NAMES, ObservedBy, Permission, Status
-from app.live.broker import Event, Subscription
+from app.live.broker import Subscription
 from app.live.errors import Conflict, InvalidRequest
 from app.live.snapshot import Snapshot
 from app.store import SessionInfo
 from app.web.api.world import on_worker
 from app.web.auth import UserDep, allow, for_observers, page_user
 from app.web.deps import LiveDep, TemplatesDep
-from app.web.events import RETRY_MS, STOPPING, as_events, stream, subscription
+from app.web.events import FragmentStream, subscription
 from app.web.fragments import Ended, ObserverBar, WorldAction, WorldChild, observer_changes
 from app.web.views import Fragment, View, show
 
@@ -196,19 +195,12 @@ async def emergency_stop(
 # == the observer page's stream ======================================================================
 
 
-def observer_snapshot(snap: Snapshot, env: Environment | None) -> list[ServerSentEvent]:
-    """The first events of the observer page's stream: its parts from scratch."""
-    events = as_events(ObserverPage.of(snap).fragments(), env, snap.seq)
-    events[0].retry = RETRY_MS
-    return events
-
-
-def observer_events(event: Event, env: Environment | None) -> list[ServerSentEvent]:
-    """A live event as the observer page's fragments, rendered once for every observer page."""
-    cached = event.encoded.get("observer")
-    if cached is None:
-        cached = event.encoded["observer"] = as_events(observer_changes(event), env, event.seq)
-    return list(cached)
+#: The observer page's stream (its parts: :class:`ObserverPage`).
+OBSERVER_PAGE = FragmentStream(
+    whole=lambda snap: ObserverPage.of(snap).fragments(), changed=observer_changes, key="observer"
+)
+observer_snapshot = OBSERVER_PAGE.snapshot
+observer_events = OBSERVER_PAGE.events
 
 
 @router.get("/sessions/{session_id}/observe/stream", response_class=EventSourceResponse)
@@ -222,12 +214,5 @@ async def observer_stream(
 ) -> AsyncIterator[ServerSentEvent]:
     """The observer page's stream: its fragments, by the names of their places. An observer page
     is not a supervisor's: it does not count as a page watching the countdown."""
-    state = request.app.state
-
-    def goodbye() -> list[ServerSentEvent]:
-        return [STOPPING] if getattr(state, "streams_ending", False) else []
-
-    async for event in stream(
-        live, sub, session_id, first=observer_snapshot, each=observer_events, last=goodbye, env=templates.env
-    ):
+    async for event in OBSERVER_PAGE.follow(request, live, sub, session_id, templates.env):
         yield event
