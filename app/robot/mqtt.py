@@ -295,6 +295,7 @@ class MqttLink:
             if self._client is not client or self._closed:
                 return  # another publisher reset it already
             self._client = fresh = self._new_client()
+        logger.info("broker %s: a publish was not acknowledged; opening a new connection", self.url)
         self._set_up(False)
         with self._cond:
             self._acked.clear()
@@ -338,6 +339,7 @@ class MqttLink:
             sock.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
         with self._lock:
             topics = [(topic(p, s, kind), QOS) for p, s in sorted(self._follows) for kind in INCOMING]
+        logger.info("broker %s connected (%d topics to subscribe)", self.url, len(topics))
         if not topics:
             self._set_up(True)
             return

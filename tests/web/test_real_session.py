@@ -14,6 +14,7 @@ import csv
 import io
 import json
 import queue
+import re
 import threading
 import time
 from collections.abc import Callable, Iterator
@@ -105,6 +106,14 @@ def with_robot(
     follower = Follower(client, sid)
     follower.wait("snapshot")
     return robot, sid, follower, log
+
+
+def broker_is_back(event: dict[str, Any]) -> bool:
+    """The status event that says the broker is back (the notice that it went away says "until it
+    is back", so the words alone are not enough)."""
+    return bool(
+        re.search(r"The MQTT broker at \S+ is back", event["session"]["attention"]["notices"][-1]["message"])
+    )
 
 
 def observe(client: SupervisorClient, session_id: str, state: tuple[float, float, float]) -> None:
@@ -232,7 +241,7 @@ def test_the_broker_going_away_pauses_with_the_action_undelivered_and_resumes_wh
     assert supervisor.session(sid)["pending_proposal_id"] is None  # no next step runs
 
     own_broker.resume()
-    follower.wait("status", lambda d: "is back" in d["session"]["attention"]["notices"][-1]["message"])
+    follower.wait("status", broker_is_back)
     supervisor.resume(sid)
     follower.wait("proposal", lambda d: d["proposal"]["step"] == 4)
     steps = supervisor.steps(sid)
@@ -259,7 +268,7 @@ def test_a_broker_that_stops_pauses_the_session_and_it_goes_on_after_it_is_back(
         supervisor.decide(sid, proposal["proposal"]["proposal_id"], None)
     assert refused.value.status == 409  # paused: no decision, no step
     own_broker.start()
-    follower.wait("status", lambda d: "is back" in d["session"]["attention"]["notices"][-1]["message"])
+    follower.wait("status", broker_is_back)
     # A restarted broker forgot every subscription: resume once the robot listens again (a person
     # at the robot sees it; otherwise its silence pauses the session again, as the notice says).
     assert robot.out.wait_for(lambda line: line == "subscribed again") is not None
