@@ -28,8 +28,12 @@ from tests.web.conftest import TestClient, add_user, bearer
 SESSION = {"learner": "random", "seed": 3, "countdown_s": None}
 
 
-def decide(client: TestClient, sid: str) -> object:
-    pid = client.get(f"/api/sessions/{sid}").json()["pending_proposal_id"]
+def decide(client: TestClient, sid: str, pid: str | None = None) -> httpx.Response:
+    """Accept the proposal ``pid``, by default the pending one read first (with the database file
+    gone, pass one from an earlier answer: a read that needs the database, as ``GET
+    /api/sessions/{id}`` does, is a 503 too)."""
+    if pid is None:
+        pid = client.get(f"/api/sessions/{sid}").json()["pending_proposal_id"]
     return client.post(f"/api/sessions/{sid}/decisions", json={"proposal_id": pid})
 
 
@@ -38,26 +42,29 @@ def db_file(settings: Settings) -> Path:
 
 
 def test_a_deleted_database_file_acknowledges_no_decision(client: TestClient, settings: Settings) -> None:
-    sid = client.post("/api/sessions", json=SESSION).json()["id"]
-    assert decide(client, sid).status_code == 200  # type: ignore[attr-defined]
+    created = client.post("/api/sessions", json=SESSION).json()
+    sid = created["id"]
+    first = decide(client, sid, created["pending_proposal_id"])
+    assert first.status_code == 200
     kept = db_file(settings).with_suffix(".kept")
     shutil.copy(db_file(settings), kept)  # what an operator might restore (WAL already checkpointed?)
     db_file(settings).unlink()
-    r = decide(client, sid)
-    assert r.status_code == 503 and r.headers["retry-after"]  # type: ignore[attr-defined]
-    assert "deleted" in r.json()["detail"] and "nothing was changed" in r.json()["detail"]  # type: ignore[attr-defined]
+    r = decide(client, sid, first.json()["next_proposal"]["proposal_id"])
+    assert r.status_code == 503 and r.headers["retry-after"]
+    assert "deleted" in r.json()["detail"] and "nothing was changed" in r.json()["detail"]
+    assert client.get(f"/api/sessions/{sid}").status_code == 503  # nor a read that needs it
     page = client.post("/sessions", data={"learner": "random"})
     assert page.status_code == 503 and "Nothing was lost" in page.text
     assert client.post("/api/sessions", json=SESSION).status_code == 503
 
 
 def test_a_replaced_database_file_is_noticed(client: TestClient, settings: Settings) -> None:
-    sid = client.post("/api/sessions", json=SESSION).json()["id"]
+    created = client.post("/api/sessions", json=SESSION).json()
     other = db_file(settings).with_name("other.db")
     shutil.copy(db_file(settings), other)
     other.replace(db_file(settings))  # a new file (inode) under the same name
-    r = decide(client, sid)
-    assert r.status_code == 503 and "replaced" in r.json()["detail"]  # type: ignore[attr-defined]
+    r = decide(client, created["id"], created["pending_proposal_id"])
+    assert r.status_code == 503 and "replaced" in r.json()["detail"]
 
 
 def test_a_full_disk_is_503_and_loses_nothing(client: TestClient) -> None:
@@ -74,10 +81,10 @@ def test_a_full_disk_is_503_and_loses_nothing(client: TestClient) -> None:
     acknowledged = 0
     for _ in range(500):
         r = decide(client, sid)
-        if r.status_code != 200:  # type: ignore[attr-defined]
+        if r.status_code != 200:
             break
         acknowledged += 1
-    assert r.status_code == 503 and "full" in r.json()["detail"] and r.headers["retry-after"]  # type: ignore[attr-defined]
+    assert r.status_code == 503 and "full" in r.json()["detail"] and r.headers["retry-after"]
     event.remove(db.engine, "connect", full)
     db.engine.dispose()
     assert client.get(f"/api/sessions/{sid}").json()["step"] == acknowledged  # every 200 is stored
@@ -88,7 +95,7 @@ def test_after_a_restart_every_acknowledged_decision_is_there(settings: Settings
     token = add_user(settings, "ada")
     with TestClient(create_app(settings, clock=clock), headers=bearer(token)) as c:
         sid = c.post("/api/sessions", json=SESSION).json()["id"]
-        done = sum(decide(c, sid).status_code == 200 for _ in range(20))  # type: ignore[attr-defined]
+        done = sum(decide(c, sid).status_code == 200 for _ in range(20))
     store = Store(open_database(settings.database_url))
     try:
         assert store.get_session(sid).step_count == done == 20
