@@ -123,10 +123,16 @@ def connect(server: ServerThread) -> socket.socket:
 
 
 def closed_by_server(s: socket.socket) -> bool:
+    """Whether the server closes the connection within the socket's timeout, whatever it still
+    sends before (the rest of an answer already begun may come in several segments)."""
     try:
-        return s.recv(65536) == b"" or s.recv(65536) == b""
+        while s.recv(65536):
+            pass
     except ConnectionResetError:
         return True
+    except TimeoutError:
+        return False
+    return True
 
 
 def test_idle_and_half_sent_connections_are_closed(strict_server: ServerThread) -> None:
@@ -177,21 +183,20 @@ def test_a_head_too_large_sent_whole_is_refused_and_one_in_two_parts_is_not(
 
 def test_the_head_clock_stops_at_the_head_and_starts_again_with_the_next(strict_server: ServerThread) -> None:
     body = b"username=nobody&password=wrong"
-    slow = connect(strict_server)  # a whole head now, its body only once the head timeout has passed
-    slow.sendall(
-        b"POST /login HTTP/1.1\r\nHost: 127.0.0.1\r\nContent-Type: application/x-www-form-urlencoded\r\n"
-        b"Content-Length: " + str(len(body)).encode() + b"\r\n\r\n"
-    )
-    idle = connect(strict_server)
-    assert closed_by_server(idle)  # opened after ``slow``: its head timeout passed, and so did slow's
-    idle.close()
-    slow.sendall(body)
-    assert slow.recv(9).startswith(b"HTTP/1.1 ")  # the body's time is not the head's
-    # The next request's head on the same connection has a clock of its own: half of one is closed
-    # (uvicorn's keep-alive timer stopped at its first byte).
-    slow.sendall(b"GET /docs HTTP/1.1\r\nHost: 127.0.0.1\r\n")
-    assert closed_by_server(slow)
-    slow.close()
+    # A whole head now, its body only once the head timeout has passed.
+    with connect(strict_server) as slow, connect(strict_server) as idle:
+        slow.sendall(
+            b"POST /login HTTP/1.1\r\nHost: 127.0.0.1\r\nContent-Type: application/x-www-form-urlencoded\r\n"
+            b"Content-Length: " + str(len(body)).encode() + b"\r\n\r\n"
+        )
+        assert closed_by_server(idle)  # opened after ``slow``: its head timeout passed, and so did slow's
+        slow.sendall(body)
+        assert slow.recv(9).startswith(b"HTTP/1.1 ")  # the body's time is not the head's
+        # The next request's head on the same connection has a clock of its own: half of one is
+        # closed (uvicorn's keep-alive timer stopped at its first byte). The rest of the answer
+        # above is read on the way.
+        slow.sendall(b"GET /docs HTTP/1.1\r\nHost: 127.0.0.1\r\n")
+        assert closed_by_server(slow)
 
 
 def test_half_sent_bodies_are_closed_and_others_are_still_answered(settings: Settings) -> None:
