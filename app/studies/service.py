@@ -287,7 +287,10 @@ class StudyService:
         scorecard, replay, map, progress or new session; a study session of their own stays
         closed to them after it too, unless the study debriefs (``debrief``) and they finished.
         """
-        for p in self.store.studies.participations(username):
+        participations = self.store.studies.participations(username)
+        if not participations:
+            return None  # never a participant: the one read (a study session is a participant's)
+        for p in participations:
             if self.progress(p.study_id, p.code).stage not in ("finished", "withdrawn"):
                 return "while you take part in a study this page is closed to you"
         tie = None if session_id is None else self.store.studies.session(session_id)

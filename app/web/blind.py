@@ -25,15 +25,19 @@ from app.web.auth import Forbidden, UserDep, page_user
 from app.web.deps import StudiesDep
 
 
+def path_session(request: Request) -> str | None:
+    """The session the request's path names (``/…/{session_id}/…``), or ``None``."""
+    session_id = request.path_params.get("session_id")
+    return None if session_id is None else str(session_id)
+
+
 async def sighted(request: Request, studies: StudiesDep) -> None:
     """403 for a participant while the study keeps them blind.
 
     It runs after the router's own check where it is a route's dependency; given to a whole
     router at ``include_router`` it runs first, so it asks who it is itself then (a page's way)."""
     principal = getattr(request.state, "principal", None) or await page_user(request)
-    session_id = request.path_params.get("session_id")
-    where = None if session_id is None else str(session_id)
-    reason = await run_in_threadpool(studies.blind, principal.user.username, where)
+    reason = await run_in_threadpool(studies.blind, principal.user.username, path_session(request))
     if reason is not None:
         raise Forbidden(reason)
 
@@ -45,9 +49,7 @@ SIGHTED: Any = Depends(sighted)
 async def kept_blind(request: Request, user: UserDep, studies: StudiesDep) -> bool:
     """Whether the person reads the path's session (or, without one, any) as a study's
     participant under the blind."""
-    session_id = request.path_params.get("session_id")
-    where = None if session_id is None else str(session_id)
-    return await run_in_threadpool(studies.blind, user.user.username, where) is not None
+    return await run_in_threadpool(studies.blind, user.user.username, path_session(request)) is not None
 
 
 BlindDep = Annotated[bool, Depends(kept_blind)]
