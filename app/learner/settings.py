@@ -204,11 +204,14 @@ class SparcConfig:
         "The largest share of surprises in the settled spell.",
     )
     supersede_radius: float = knob(
-        0.0,
+        0.5,
         "change",
         _non_negative,
         "On a surprise, prior decisions within this distance of it (standardised inputs) that chose "
-        "another action leave the replay (0: never).",
+        "another action leave the replay (0: never): where the new child contradicts the earlier "
+        "children, its decision wins. 0.5 took a pretrained learner's first 100 steps from 8.0 / 6.9 / "
+        "6.6 interventions to 8.0 / 6.2 / 6.0 (high / asymmetric / low, 20 seeds; from scratch 8.4 / "
+        "7.0 / 6.5); a fresh learner has no prior decisions, so it is not touched.",
     )
     rate_window: int = knob(
         100,

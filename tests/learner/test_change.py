@@ -102,8 +102,9 @@ def test_a_round_trip_after_a_change_continues_bit_for_bit(cut: int):
     assert torch.equal(saved["params"], again["params"]) and saved["change"] == again["change"]
 
 
-def test_supersede_drops_only_nearby_prior_decisions_of_another_action():
-    learner = make_learner("sparc", seed=0, supersede_radius=0.5)
+@pytest.mark.parametrize("config", [{}, {"supersede_radius": 0.5}], ids=["default", "0.5"])
+def test_supersede_drops_only_nearby_prior_decisions_of_another_action(config: dict[str, float]):
+    learner = make_learner("sparc", seed=0, **config)
     assert isinstance(learner, SparcLearner)
     rng = np.random.default_rng(0)
     near = np.array([0.5, 0.5, 0.5], dtype=np.float32)
@@ -117,6 +118,17 @@ def test_supersede_drops_only_nearby_prior_decisions_of_another_action():
     assert learner.superseded >= 30 and learner.prior_decisions == before - learner.superseded
     kept = learner.state_dict()["replay"]["actions"]
     assert int((kept == 2).sum()) >= 35  # the far decisions of another action stay
+
+
+def test_no_superseding_when_switched_off():
+    learner = make_learner("sparc", seed=0, supersede_radius=0.0)
+    near = np.array([0.5, 0.5, 0.5], dtype=np.float32)
+    for _ in range(40):
+        learner.learn(near, 0)
+    learner.as_prior()
+    learner.propose(near)
+    learner.learn(near, 1)
+    assert learner.superseded == 0 and learner.prior_decisions == 40
 
 
 @pytest.mark.parametrize(

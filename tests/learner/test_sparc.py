@@ -256,10 +256,10 @@ def test_minibatches_after_as_prior_draw_prior_decisions_less_and_less() -> None
         return float(drawn.float().mean())
 
     shares = []
-    for obs, action in stream(300, seed=9):
+    for new, (obs, action) in enumerate(stream(300, seed=9), start=1):
         learner.propose(obs)
         learner.learn(obs, action)
-        if learner.decisions - 400 in (1, 20, 300):
+        if new in (1, 20, 300):  # the new child's decisions so far (superseding may drop prior ones)
             shares.append(prior_share())
     assert shares[0] > 0.9 and 0.4 < shares[1] < 0.6 and shares[2] < 0.12
     assert prior_share(only_new=True) == 0.0  # what the updates after a surprise draw
@@ -276,7 +276,8 @@ def test_after_as_prior_it_learns_a_moved_boundary_and_round_trips_bit_for_bit()
     proposals(learner, moved[:150])
     restored = SparcLearner(seed=99)
     restored.load_state_dict(round_trip(learner))
-    assert restored.prior_decisions == 400
+    assert learner.superseded > 0  # where the moved boundary contradicts them, prior decisions left
+    assert restored.prior_decisions == learner.prior_decisions == 400 - learner.superseded
     later = proposals(learner, moved[150:])
     assert proposals(restored, moved[150:]) == later
     assert sum(p.action != a for p, (_o, a) in zip(later[-100:], moved[-100:], strict=True)) <= 8
